@@ -1,0 +1,1 @@
+"""PC / companion-computer side: flight-controller client, DUT link, landing session, campaigns."""

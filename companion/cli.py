@@ -1,0 +1,66 @@
+"""The ``hil-landing`` command line: a thin layer over the library.
+
+Each package contributes its subcommands through a module with ``register(subparsers)``; every
+subcommand's handler takes the parsed namespace and returns an exit code. Heavy imports happen
+inside handlers so ``hil-landing --help`` stays fast. Only this module exits the process; library
+code raises, and deliberate errors (:class:`~protocol.errors.HilLandingError`, bad values, OS
+errors such as a missing port) become one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+from protocol.errors import HilLandingError
+
+# Modules that add subcommands, in the order they appear in --help.
+COMMAND_MODULES = (
+    "protocol.commands",
+    "sitl.commands",
+    "zynq.commands",
+    "companion.commands",
+)
+
+EXIT_BAD_INPUT = 2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hil-landing",
+        description="Vision-based autonomous landing on a marked pad, tested in the loop: "
+        "a simulated or real vehicle, a Zynq DUT or its software twin, and the companion "
+        "that turns the DUT's setpoints into MAVLink offboard commands.",
+    )
+    parser.add_argument(
+        "-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)"
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module_name in COMMAND_MODULES:
+        importlib.import_module(module_name).register(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_BAD_INPUT
+    level = (logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)]
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.handler(args))
+    except KeyboardInterrupt:
+        print("hil-landing: interrupted", file=sys.stderr)
+        return 130
+    except (HilLandingError, ValueError, OSError) as exc:
+        print(f"hil-landing {args.command}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

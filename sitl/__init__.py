@@ -1,0 +1,1 @@
+"""Simulation side: world and landing pad, downward camera, rangefinder, built-in vehicle."""
