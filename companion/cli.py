@@ -21,7 +21,9 @@ from protocol.errors import HilLandingError
 COMMAND_MODULES = (
     "protocol.commands",
     "sitl.commands",
+    "sitl.vehicle.commands",
     "zynq.commands",
+    "zynq.twin_commands",
     "companion.commands",
 )
 

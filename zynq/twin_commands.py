@@ -1,0 +1,9 @@
+"""`hil-landing` subcommands of the twin firmware (`zynq`)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add this package's subcommands (each sets ``handler`` to a function of the namespace)."""
