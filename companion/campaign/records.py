@@ -1,0 +1,137 @@
+"""The campaign's files on disk: one CSV row per finished trial, one trajectory file per trial.
+
+Rows are appended and flushed the moment a trial ends, so an interrupted campaign keeps every
+finished trial and `--resume` can carry on from them.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+from companion.campaign.starts import StartPose
+from companion.result import LandingResult, TrajectorySample
+
+TRIALS_CSV = "trials.csv"
+TRAJECTORY_DIR = "trajectories"
+
+
+@dataclass(frozen=True, slots=True)
+class TrialRow:
+    trial: int
+    seed: int
+    start_x_m: float
+    start_y_m: float
+    start_alt_m: float
+    start_yaw_deg: float
+    outcome: str
+    reason: str
+    time_s: float
+    error_x_m: float
+    error_y_m: float
+    error_theta_rad: float
+    setpoints: int
+    bad_messages: int
+    watchdog_trips: int
+    sim_s: float
+    wall_s: float
+
+    @property
+    def succeeded(self) -> bool:
+        return self.outcome == "success"
+
+    @classmethod
+    def from_result(cls, trial: int, seed: int, start: StartPose,
+                    result: LandingResult) -> "TrialRow":
+        nan = math.nan
+        return cls(
+            trial=trial, seed=seed, start_x_m=start.north_m, start_y_m=start.east_m,
+            start_alt_m=start.altitude_m, start_yaw_deg=start.yaw_deg,
+            outcome=result.outcome, reason=result.reason or "",
+            time_s=nan if result.time_s is None else result.time_s,
+            error_x_m=nan if result.error_x_m is None else result.error_x_m,
+            error_y_m=nan if result.error_y_m is None else result.error_y_m,
+            error_theta_rad=nan if result.error_theta_rad is None else result.error_theta_rad,
+            setpoints=result.setpoints, bad_messages=result.bad_messages,
+            watchdog_trips=result.watchdog_trips, sim_s=result.sim_s, wall_s=result.wall_s,
+        )
+
+
+COLUMNS = [f.name for f in fields(TrialRow)]
+_TYPES = {f.name: f.type for f in fields(TrialRow)}
+
+
+def _float_or_nan(text: str) -> float:
+    return math.nan if text == "" else float(text)
+
+
+_CASTS = {"int": int, "float": _float_or_nan, "str": str}
+
+
+class CampaignFileError(ValueError):
+    """trials.csv is not a campaign's file (wrong header or an unreadable row)."""
+
+
+def append_row(directory: Path, row: TrialRow) -> None:
+    path = directory / TRIALS_CSV
+    new_file = not path.exists()
+    with path.open("a", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=COLUMNS)
+        if new_file:
+            writer.writeheader()
+        writer.writerow({k: _format(v) for k, v in asdict(row).items()})
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
+def read_rows(directory: Path) -> list[TrialRow]:
+    """Every complete row of trials.csv, sorted by trial id (a torn last line is dropped)."""
+    path = directory / TRIALS_CSV
+    if not path.exists():
+        return []
+    rows: dict[int, TrialRow] = {}
+    with path.open(newline="") as handle:
+        reader = csv.DictReader(handle)
+        if reader.fieldnames != COLUMNS:
+            raise CampaignFileError(f"{path} does not have the campaign's columns")
+        for line in reader:
+            if None in line.values() or None in line:
+                continue  # the last line was cut by an interruption
+            try:
+                row = TrialRow(**{k: _CASTS[_TYPES[k]](v) for k, v in line.items()})
+            except ValueError as exc:
+                raise CampaignFileError(f"{path}: unreadable row {line}: {exc}") from None
+            rows[row.trial] = row
+    return [rows[k] for k in sorted(rows)]
+
+
+def write_trajectory(directory: Path, trial: int, samples: list[TrajectorySample]) -> None:
+    folder = directory / TRAJECTORY_DIR
+    folder.mkdir(exist_ok=True)
+    tmp = folder / f".trial_{trial:04d}.csv.tmp"
+    with tmp.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["t_s", "north_m", "east_m", "altitude_m", "yaw_rad"])
+        for s in samples:
+            writer.writerow([f"{s.t_s:.3f}", f"{s.north_m:.4f}", f"{s.east_m:.4f}",
+                             f"{s.altitude_m:.4f}", f"{s.yaw_rad:.4f}"])
+    tmp.replace(folder / f"trial_{trial:04d}.csv")
+
+
+def read_trajectory(directory: Path, trial: int) -> list[TrajectorySample]:
+    path = directory / TRAJECTORY_DIR / f"trial_{trial:04d}.csv"
+    if not path.exists():
+        return []
+    with path.open(newline="") as handle:
+        reader = csv.reader(handle)
+        next(reader, None)
+        return [TrajectorySample(*(float(v) for v in line)) for line in reader if len(line) == 5]
+
+
+def _format(value: object) -> str:
+    if isinstance(value, float):
+        return "" if math.isnan(value) else f"{value:.6g}"
+    return str(value)

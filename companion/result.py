@@ -1,0 +1,82 @@
+"""The result of one landing trial, as `hil-landing land` prints it and a campaign records it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+SUCCESS = "success"
+FAILURE = "failure"
+
+# Failure reasons a trial can end with (the campaign's `reason` column).
+PAD_LOST = "pad_lost"
+TIMEOUT = "timeout"
+GEOFENCE = "geofence"
+CRASH = "crash"
+LINK_LOST = "link_lost"
+
+
+@dataclass(frozen=True, slots=True)
+class TrajectorySample:
+    t_s: float
+    north_m: float
+    east_m: float
+    altitude_m: float
+    yaw_rad: float
+
+
+def latency_stats(samples_ms: list[float]) -> dict[str, float | None]:
+    """Median and 99th percentile of wall-clock latencies in milliseconds (None when empty)."""
+    if not samples_ms:
+        return {"median": None, "p99": None}
+    values = np.asarray(samples_ms, dtype=float)
+    return {"median": round(float(np.median(values)), 3),
+            "p99": round(float(np.percentile(values, 99)), 3)}
+
+
+@dataclass(slots=True)
+class LandingResult:
+    """What one trial produced. Errors are the vehicle's final pose in the pad's frame."""
+
+    outcome: str
+    reason: str | None = None
+    time_s: float | None = None          # from trigger (T111 acknowledged) to touchdown, sim time
+    error_x_m: float | None = None
+    error_y_m: float | None = None
+    error_theta_rad: float | None = None
+    setpoints: int = 0
+    bad_messages: int = 0
+    watchdog_trips: int = 0
+    sim_s: float = 0.0                   # simulated (or flown) seconds of the whole trial
+    wall_s: float = 0.0
+    frame_to_setpoint_ms: list[float] = field(default_factory=list)
+    setpoint_to_mavlink_ms: list[float] = field(default_factory=list)
+    trajectory: list[TrajectorySample] = field(default_factory=list)
+
+    @property
+    def succeeded(self) -> bool:
+        return self.outcome == SUCCESS
+
+    def to_json_dict(self) -> dict:
+        """The one-line JSON of `hil-landing land` (keys fixed by issue 6)."""
+        return {
+            "outcome": self.outcome,
+            "reason": self.reason,
+            "time_s": _rounded(self.time_s),
+            "error": {"x": _rounded(self.error_x_m), "y": _rounded(self.error_y_m),
+                      "theta": _rounded(self.error_theta_rad)},
+            "setpoints": self.setpoints,
+            "bad_messages": self.bad_messages,
+            "watchdog_trips": self.watchdog_trips,
+            "latency_ms": {
+                "frame_to_setpoint": latency_stats(self.frame_to_setpoint_ms),
+                "setpoint_to_mavlink": latency_stats(self.setpoint_to_mavlink_ms),
+            },
+            "sim_s": _rounded(self.sim_s),
+            "wall_s": _rounded(self.wall_s),
+        }
+
+
+def _rounded(value: float | None, digits: int = 4) -> float | None:
+    return None if value is None else round(float(value), digits)

@@ -1,0 +1,80 @@
+"""Campaign statistics against a hand-computed example, and the CSV round trip."""
+
+import json
+import math
+
+import pytest
+
+from companion.campaign.records import TrialRow, append_row, read_rows
+from companion.campaign.report import build_report
+from companion.campaign.starts import StartPose, draw_start, trial_seed
+from companion.campaign.summary import summarize
+
+import numpy as np
+
+
+def _row(trial: int, outcome: str, ex: float, ey: float, eth: float, t: float) -> TrialRow:
+    return TrialRow(trial=trial, seed=trial, start_x_m=1.0, start_y_m=-2.0, start_alt_m=7.0,
+                    start_yaw_deg=90.0, outcome=outcome, reason="" if outcome == "success" else "timeout",
+                    time_s=t, error_x_m=ex, error_y_m=ey, error_theta_rad=eth, setpoints=10,
+                    bad_messages=0, watchdog_trips=0, sim_s=30.0, wall_s=2.0)
+
+
+def test_summary_matches_hand_computation() -> None:
+    rows = [
+        _row(0, "success", 0.03, -0.04, 0.01, 20.0),
+        _row(1, "success", -0.01, 0.02, -0.03, 24.0),
+        _row(2, "success", 0.02, 0.00, 0.02, 30.0),
+        _row(3, "failure", math.nan, math.nan, math.nan, math.nan),
+    ]
+    s = summarize(rows, wall_s=5.0)
+    assert (s["trials"], s["success"], s["failure"]) == (4, 3, 1)
+    # x: (0.0009 + 0.0001 + 0.0004) / 3 = 0.0014/3
+    assert s["error"]["x"]["mse"] == pytest.approx(0.0014 / 3)
+    assert s["error"]["x"]["rmse"] == pytest.approx(math.sqrt(0.0014 / 3))
+    assert s["error"]["x"]["mean_abs"] == pytest.approx(0.06 / 3)
+    # y: (0.0016 + 0.0004 + 0) / 3
+    assert s["error"]["y"]["mse"] == pytest.approx(0.002 / 3)
+    assert s["error"]["theta"]["mean_abs"] == pytest.approx(0.06 / 3)
+    assert s["time_s"] == pytest.approx({"mean": 74 / 3, "median": 24.0, "max": 30.0, "min": 20.0})
+    assert s["wall_s"] == 5.0 and s["sim_s"] == 120.0
+    assert set(s) == {"trials", "success", "failure", "error", "time_s", "wall_s", "sim_s"}
+
+
+def test_rows_round_trip_and_torn_last_line_is_dropped(tmp_path) -> None:
+    rows = [_row(1, "success", 0.01, 0.02, 0.003, 21.5), _row(0, "failure", math.nan, math.nan,
+                                                               math.nan, math.nan)]
+    for row in rows:
+        append_row(tmp_path, row)
+    with (tmp_path / "trials.csv").open("a") as handle:
+        handle.write("2,99,1.0")  # an interrupted write
+    back = read_rows(tmp_path)
+    assert [r.trial for r in back] == [0, 1]
+    assert back[1].error_y_m == pytest.approx(0.02) and back[1].outcome == "success"
+    assert math.isnan(back[0].error_x_m) and back[0].reason == "timeout"
+
+
+def test_report_writes_summary_plots_and_tables(tmp_path) -> None:
+    for i in range(3):
+        append_row(tmp_path, _row(i, "success", 0.01 * i, -0.01, 0.002, 20.0 + i))
+    summary = build_report(tmp_path, wall_s=3.0)
+    assert json.loads((tmp_path / "summary.json").read_text()) == summary
+    report = (tmp_path / "report.md").read_text()
+    assert "| success | 3 | 100 | 100 | 100 |" in report and "43.02" in report
+    for png in ("starts.png", "trajectories.png", "errors.png"):
+        assert (tmp_path / png).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_trial_seeds_and_starts_follow_the_paper_distribution() -> None:
+    assert trial_seed(7, 3) == trial_seed(7, 3) != trial_seed(7, 4)
+    for trial in range(200):
+        s = draw_start(np.random.default_rng(trial_seed(1, trial)))
+        assert 5.0 <= s.altitude_m <= 10.0
+        assert abs(s.north_m) <= s.altitude_m / 3 and abs(s.east_m) <= s.altitude_m / 2
+        assert 0.0 <= s.yaw_deg < 360.0
+
+
+@pytest.mark.parametrize("text", ["1,2,3", "a,b,c,d", "0,0,0.5,0", "1,2,3,4,5"])
+def test_bad_start_is_a_value_error(text: str) -> None:
+    with pytest.raises(ValueError, match="start"):
+        StartPose.parse(text)
