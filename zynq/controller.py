@@ -1,0 +1,336 @@
+"""The DUT's landing controller: the paper's two-stage P control, with its two weaknesses fixed.
+
+Stage ``align``: hold altitude (v_z = 0) and steer the centre of mass over the pad's centre and
+the heading onto the pad's, v = K1 * d (+ a small bounded integral against velocity bias),
+yaw rate = K3 * dtheta. The descent starts only after the position and heading errors have stayed
+inside the align window for ``dwell_s`` (the paper switched before the heading had converged).
+
+Stage ``descend``: keep both laws running and descend with
+v_z = K2 * (h - H_L) + v_min (clamped to v_max): fast high up, arriving at H_L at a gentle
+``descent_min_m_s``. The descent slows, and stops, as the errors leave the window, so the pad stays
+centred while the view shrinks. At H_L the command says ``land`` once the errors are inside the
+(tighter) land window; until then it hovers at H_L and keeps correcting.
+
+The altitude goes through :class:`~zynq.altitude_filter.AltitudeFilter` and H_L trips only on a
+fresh accepted reading (the paper's second weakness: a single bad reading tripped it).
+
+Geometry (DESIGN.md): the camera looks straight down from ``camera_forward_m`` ahead of and
+``camera_down_m`` below the centre of mass, image top = forward, focal length ``focal_px``. A pad
+seen at (x_px, y_px) from the image centre at camera height h lies, from the centre of mass, at
+forward = camera_forward_m - y_px * h / f and right = x_px * h / f (body FRD). So a centred
+vehicle sees the pad below the image centre, at y_px = camera_forward_m * f / h.
+
+Pad lost: zero velocity at once (through the acceleration limit, so the view does not jerk); after
+``lost_timeout_s`` the descent is abandoned (stage back to ``align``) and the vehicle climbs at
+``lost_climb_m_s`` up to ``lost_climb_ceiling_m``, since a wider view is the only thing the DUT
+can do to find the pad again; the companion's watchdog, geofence and overall timeout still decide
+when to give up. Unknown altitude (no reading for a while): zero velocity, no stage change.
+
+Tilt: the camera is body-fixed and the DUT knows only the altitude, so an acceleration a tilts the
+view by about a/g and shifts the apparent pad by about h * a / g. ``max_accel_m_s2`` bounds the
+command's rate of change and the dwell window waits for the vehicle to settle, which keeps that
+error small where it matters (see docs/controller.md).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from sitl.pose import wrap_angle
+from zynq.altitude_filter import AltitudeEstimate, AltitudeFilter, AltitudeFilterConfig
+from zynq.measurement import PadMeasurement
+
+logger = logging.getLogger(__name__)
+
+ALIGN, DESCEND, LANDED = "align", "descend", "landed"
+
+# Beyond this |heading error| the shorter way round flips with noise: keep turning the same way.
+_HEADING_FLIP_RAD = math.radians(150.0)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Everything the landing controller needs; defaults are the tuned values (docs/controller.md)."""
+
+    # Camera model (DESIGN.md: 1280x720, 90 deg HFOV, mount 0.5 m forward, 0.1 m down).
+    focal_px: float = 640.0
+    camera_forward_m: float = 0.5
+    camera_down_m: float = 0.1
+    # "camera": the altitude is the rangefinder's, on the camera mount (DESIGN.md, the default);
+    # "body": the altitude is the centre of mass's, the camera is camera_down_m lower.
+    altitude_reference: Literal["camera", "body"] = "camera"
+    # Gains, named as in the paper.
+    k1_xy: float = 0.8              # 1/s: horizontal speed per metre of error
+    k2_z: float = 0.5               # 1/s: descent speed per metre above H_L
+    k3_yaw: float = 1.5             # 1/s: yaw rate (rad/s) per radian of heading error
+    ki_xy: float = 0.15             # 1/s^2: integral of the error, against velocity bias/drift
+    integral_limit_m_s: float = 0.3  # bound of the integral's contribution
+    integral_zone_m: float = 0.5    # integrate only this close to the pad ...
+    integral_zone_rad: float = 0.2  # ... and this close to the heading (no windup while turning)
+    # Descent profile.
+    descent_min_m_s: float = 0.4    # speed at H_L (PX4 lands at 0.7 m/s after `l:`)
+    descent_max_m_s: float = 1.5
+    land_altitude_m: float = 2.0    # H_L: below this the pad's parts start leaving the view
+    # Clamps.
+    max_xy_m_s: float = 2.0         # horizontal speed (norm)
+    max_yaw_rate_deg_s: float = 60.0
+    max_accel_m_s2: float = 1.0     # rate limit of the velocity command (tilt of the view)
+    # Windows.
+    align_window_m: float = 0.10    # |position error| to start (and keep full speed of) descent
+    align_window_rad: float = 0.05  # |heading error| likewise
+    dwell_s: float = 1.0            # both inside the window for this long before descending
+    descent_stop_factor: float = 3.0  # descent speed falls to 0 at this many windows of error
+    land_window_m: float = 0.05     # at H_L, `land` only inside this ...
+    land_window_rad: float = 0.03   # ... and this
+    # Pad lost.
+    lost_timeout_s: float = 2.0     # hold this long, then abandon descent and climb
+    lost_climb_m_s: float = 0.3
+    lost_climb_ceiling_m: float = 12.0
+    max_dt_s: float = 0.5           # a longer gap between updates counts as this (safe integration)
+    altitude_filter: AltitudeFilterConfig = field(default_factory=AltitudeFilterConfig)
+
+    def __post_init__(self) -> None:
+        positive = ("focal_px", "k1_xy", "k2_z", "k3_yaw", "descent_max_m_s", "land_altitude_m",
+                    "max_xy_m_s", "max_yaw_rate_deg_s", "max_accel_m_s2", "align_window_m",
+                    "align_window_rad", "land_window_m", "land_window_rad", "lost_climb_ceiling_m",
+                    "max_dt_s")
+        non_negative = ("camera_forward_m", "camera_down_m", "ki_xy", "integral_limit_m_s",
+                        "integral_zone_m", "integral_zone_rad", "descent_min_m_s", "dwell_s",
+                        "lost_timeout_s", "lost_climb_m_s")
+        for name in positive:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"ControllerConfig.{name} must be a finite number > 0, got {value}")
+        for name in non_negative:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"ControllerConfig.{name} must be a finite number >= 0, got {value}")
+        if self.altitude_reference not in ("camera", "body"):
+            raise ValueError(f"altitude_reference must be 'camera' or 'body', "
+                             f"got {self.altitude_reference!r}")
+        if self.descent_min_m_s > self.descent_max_m_s:
+            raise ValueError(f"descent_min_m_s {self.descent_min_m_s} > descent_max_m_s "
+                             f"{self.descent_max_m_s}")
+        if self.descent_stop_factor <= 1.0:
+            raise ValueError(f"descent_stop_factor must be > 1, got {self.descent_stop_factor}")
+
+
+@dataclass(frozen=True)
+class ControlCommand:
+    vx_m_s: float            # body FRD forward, what `v:` carries
+    vy_m_s: float            # body right
+    vz_m_s: float            # body down (negative = climb)
+    yaw_rate_deg_s: float    # what `y:` carries; positive = clockwise seen from above
+    land: bool               # True -> the DUT sends `l:` (hand over to the autopilot's land)
+
+
+@dataclass(frozen=True)
+class PadError:
+    """Where the pad's centre is from the centre of mass (body FRD, metres) and the heading error."""
+
+    forward_m: float
+    right_m: float
+    heading_rad: float       # positive: the vehicle must yaw clockwise
+
+    @property
+    def distance_m(self) -> float:
+        return math.hypot(self.forward_m, self.right_m)
+
+
+def pad_error(measurement: PadMeasurement, camera_height_m: float,
+              config: ControllerConfig) -> PadError:
+    """The image measurement in metres from the centre of mass, for a camera ``camera_height_m`` up."""
+    scale = camera_height_m / config.focal_px
+    return PadError(forward_m=config.camera_forward_m - measurement.y_px * scale,
+                    right_m=measurement.x_px * scale,
+                    heading_rad=wrap_angle(measurement.theta_rad))
+
+
+class LandingController:
+    """One landing at a time: ``reset()`` on `T111`, then ``update()`` once per processed frame."""
+
+    def __init__(self, config: ControllerConfig = ControllerConfig()) -> None:
+        self._config = config
+        self._altitude = AltitudeFilter(config.altitude_filter)
+        self.reset()
+
+    @property
+    def config(self) -> ControllerConfig:
+        return self._config
+
+    @property
+    def stage(self) -> str:
+        """``"align"``, ``"descend"`` or ``"landed"`` (latched until :meth:`reset`)."""
+        return self._stage
+
+    @property
+    def last_error(self) -> PadError | None:
+        """The pad error of the last update that saw the pad, for logs and the overlay."""
+        return self._error
+
+    @property
+    def altitude(self) -> AltitudeEstimate | None:
+        """The filtered altitude of the last update."""
+        return self._estimate
+
+    def reset(self) -> None:
+        """Start a fresh landing (T111): stage align, filters and timers cleared, command zero."""
+        self._altitude.reset()
+        self._stage = ALIGN
+        self._t_last: float | None = None
+        self._inside_since: float | None = None
+        self._lost_since: float | None = None
+        self._integral = (0.0, 0.0)
+        self._command = (0.0, 0.0, 0.0)
+        self._last_heading = 0.0
+        self._error: PadError | None = None
+        self._estimate: AltitudeEstimate | None = None
+
+    def update(self, measurement: PadMeasurement | None, altitude_m: float | None,
+               t_s: float) -> ControlCommand:
+        """The command for this frame.
+
+        ``measurement``: the pad in this frame, or None if not seen. ``altitude_m``: the altitude
+        reading received since the last update, or None if none came (passing the latest reading
+        every time also works). ``t_s``: the DUT's clock (simulated time in lockstep).
+        """
+        cfg = self._config
+        dt = self._step_time(t_s)
+        self._estimate = estimate = self._altitude.update(altitude_m, t_s)
+        if self._stage == LANDED:
+            return ControlCommand(0.0, 0.0, 0.0, 0.0, True)
+        if measurement is not None and not all(map(math.isfinite, (
+                measurement.x_px, measurement.y_px, measurement.theta_rad))):
+            logger.warning("non-finite pad measurement %s treated as no pad", measurement)
+            measurement = None
+        if measurement is None:
+            return self._pad_lost(estimate, t_s, dt)
+        self._lost_since = None
+        if estimate is None:
+            # The pad is there but its distance is not known: nothing safe to do but hold.
+            self._inside_since = None
+            return self._output((0.0, 0.0, 0.0), 0.0, dt)
+
+        camera_h = estimate.altitude_m - (cfg.camera_down_m if cfg.altitude_reference == "body"
+                                          else 0.0)
+        error = pad_error(measurement, max(camera_h, 0.05), cfg)
+        error = PadError(error.forward_m, error.right_m, self._unflip(error.heading_rad))
+        self._error = error
+        vx, vy = self._horizontal(error, dt)
+        yaw_rate = math.degrees(cfg.k3_yaw * error.heading_rad)
+
+        inside = (error.distance_m <= cfg.align_window_m
+                  and abs(error.heading_rad) <= cfg.align_window_rad)
+        if self._stage == ALIGN:
+            self._dwell(inside, t_s)
+            return self._output((vx, vy, 0.0), yaw_rate, dt)
+
+        if (estimate.measured and estimate.altitude_m <= cfg.land_altitude_m
+                and error.distance_m <= cfg.land_window_m
+                and abs(error.heading_rad) <= cfg.land_window_rad):
+            logger.info("land at %.2f m: error %.3f m, %.4f rad", estimate.altitude_m,
+                        error.distance_m, error.heading_rad)
+            self._stage = LANDED
+            self._command = (0.0, 0.0, 0.0)
+            return ControlCommand(0.0, 0.0, 0.0, 0.0, True)
+        return self._output((vx, vy, self._descent_speed(estimate.altitude_m, error)), yaw_rate, dt)
+
+    # -- the laws ---------------------------------------------------------------------------
+
+    def _horizontal(self, error: PadError, dt: float) -> tuple[float, float]:
+        cfg = self._config
+        ix, iy = self._integral
+        if (error.distance_m <= cfg.integral_zone_m
+                and abs(error.heading_rad) <= cfg.integral_zone_rad):
+            ix, iy = _clamp_norm(ix + cfg.ki_xy * error.forward_m * dt,
+                                 iy + cfg.ki_xy * error.right_m * dt, cfg.integral_limit_m_s)
+            self._integral = (ix, iy)
+        return (cfg.k1_xy * error.forward_m + ix, cfg.k1_xy * error.right_m + iy)
+
+    def _descent_speed(self, altitude_m: float, error: PadError) -> float:
+        """Down speed: K2 * (h - H_L) + v_min, clamped, scaled down as the errors leave the window."""
+        cfg = self._config
+        above = altitude_m - cfg.land_altitude_m
+        if above <= 0.0:
+            return 0.0          # at H_L but outside the land window: hover and correct
+        speed = min(cfg.k2_z * above + cfg.descent_min_m_s, cfg.descent_max_m_s)
+        return speed * min(_taper(error.distance_m, cfg.align_window_m, cfg.descent_stop_factor),
+                           _taper(abs(error.heading_rad), cfg.align_window_rad,
+                                  cfg.descent_stop_factor))
+
+    def _dwell(self, inside: bool, t_s: float) -> None:
+        if not inside:
+            self._inside_since = None
+            return
+        if self._inside_since is None:
+            self._inside_since = t_s
+        if t_s - self._inside_since >= self._config.dwell_s:
+            logger.info("aligned for %.2f s: descending", t_s - self._inside_since)
+            self._stage = DESCEND
+
+    def _pad_lost(self, estimate: AltitudeEstimate | None, t_s: float, dt: float) -> ControlCommand:
+        cfg = self._config
+        self._inside_since = None
+        if self._lost_since is None:
+            self._lost_since = t_s
+            logger.info("pad lost at t=%.2f s (stage %s): holding", t_s, self._stage)
+        vz = 0.0
+        if t_s - self._lost_since >= cfg.lost_timeout_s:
+            if self._stage == DESCEND:
+                logger.info("pad lost for %.1f s: descent abandoned, climbing to look for it",
+                            t_s - self._lost_since)
+                self._stage = ALIGN
+            if estimate is not None and estimate.altitude_m < cfg.lost_climb_ceiling_m:
+                vz = -cfg.lost_climb_m_s
+        return self._output((0.0, 0.0, vz), 0.0, dt)
+
+    # -- helpers ----------------------------------------------------------------------------
+
+    def _step_time(self, t_s: float) -> float:
+        if not math.isfinite(t_s):
+            raise ValueError(f"t_s must be finite, got {t_s}")
+        if self._t_last is None:
+            dt = 0.0
+        elif t_s < self._t_last:
+            logger.warning("time went back from %.3f to %.3f s; step counted as 0", self._t_last, t_s)
+            dt = 0.0
+        else:
+            dt = min(t_s - self._t_last, self._config.max_dt_s)
+        self._t_last = t_s if self._t_last is None else max(t_s, self._t_last)
+        return dt
+
+    def _unflip(self, heading_rad: float) -> float:
+        """Near +/-pi keep turning the way we were turning, so noise cannot reverse the turn."""
+        if abs(heading_rad) > _HEADING_FLIP_RAD and heading_rad * self._last_heading < 0:
+            heading_rad += math.copysign(2.0 * math.pi, self._last_heading)
+        self._last_heading = heading_rad
+        return heading_rad
+
+    def _output(self, target: tuple[float, float, float], yaw_rate_deg_s: float,
+                dt: float) -> ControlCommand:
+        """Clamp the target, then limit how fast the command may change (gentle accelerations)."""
+        cfg = self._config
+        tx, ty = _clamp_norm(target[0], target[1], cfg.max_xy_m_s)
+        tz = target[2]
+        px, py, pz = self._command
+        step = cfg.max_accel_m_s2 * dt
+        dx, dy = _clamp_norm(tx - px, ty - py, step)
+        dz = min(max(tz - pz, -step), step)
+        self._command = (px + dx, py + dy, pz + dz)
+        yaw = min(max(yaw_rate_deg_s, -cfg.max_yaw_rate_deg_s), cfg.max_yaw_rate_deg_s)
+        return ControlCommand(self._command[0], self._command[1], self._command[2], yaw, False)
+
+
+def _clamp_norm(x: float, y: float, limit: float) -> tuple[float, float]:
+    norm = math.hypot(x, y)
+    if norm <= limit:
+        return x, y
+    return x * limit / norm, y * limit / norm
+
+
+def _taper(value: float, window: float, stop_factor: float) -> float:
+    """1 inside ``window``, falling linearly to 0 at ``stop_factor * window``."""
+    return min(1.0, max(0.0, (stop_factor * window - value) / ((stop_factor - 1.0) * window)))
