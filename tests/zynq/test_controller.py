@@ -1,0 +1,290 @@
+"""The landing controller's laws, clamps, windows, stages and sign conventions, one update at a time."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from zynq.controller import ControlCommand, ControllerConfig, LandingController, pad_error
+from zynq.measurement import PadMeasurement
+
+DT = 0.05
+# No rate limit, no integral: the P laws as they are.
+RAW = ControllerConfig(max_accel_m_s2=1e9, ki_xy=0.0)
+
+
+def centred(altitude_m: float, cfg: ControllerConfig = RAW, x_px: float = 0.0,
+            theta_rad: float = 0.0, dy_px: float = 0.0) -> PadMeasurement:
+    """What a vehicle whose centre of mass is over the pad sees (the pad below the image centre)."""
+    return PadMeasurement(x_px, cfg.camera_forward_m * cfg.focal_px / altitude_m + dy_px, theta_rad)
+
+
+def once(cfg: ControllerConfig, measurement, altitude) -> ControlCommand:
+    """The command of a fresh controller after one step (the very first update has no dt)."""
+    ctrl = LandingController(cfg)
+    ctrl.update(measurement, altitude, 0.0)
+    return ctrl.update(measurement, altitude, DT)
+
+
+def run(ctrl: LandingController, measurement, altitude, seconds: float, t0: float = 0.0):
+    """Feed the same inputs for ``seconds``; returns (last command, next time)."""
+    steps = round(seconds / DT)
+    cmd = None
+    for i in range(steps):
+        cmd = ctrl.update(measurement, altitude, t0 + i * DT)
+    return cmd, t0 + steps * DT
+
+
+# -- geometry and signs -------------------------------------------------------------------------
+
+def test_centred_vehicle_sees_the_pad_below_the_image_centre_and_commands_nothing():
+    cmd = once(RAW, centred(6.0), 6.0)
+    assert centred(6.0).y_px > 0
+    assert cmd.vx_m_s == pytest.approx(0.0, abs=1e-12)
+    assert cmd.vy_m_s == pytest.approx(0.0, abs=1e-12)
+    assert cmd.yaw_rate_deg_s == pytest.approx(0.0, abs=1e-12)
+
+
+def test_pad_at_the_image_centre_is_half_a_metre_ahead():
+    err = pad_error(PadMeasurement(0.0, 0.0, 0.0), 5.0, RAW)
+    assert err.forward_m == pytest.approx(0.5) and err.right_m == pytest.approx(0.0)
+    cmd = once(RAW, PadMeasurement(0.0, 0.0, 0.0), 5.0)
+    assert cmd.vx_m_s == pytest.approx(RAW.k1_xy * 0.5)
+
+
+@pytest.mark.parametrize("altitude", [3.0, 8.0])
+def test_image_error_becomes_metres_with_altitude_and_focal_length(altitude):
+    err = pad_error(PadMeasurement(128.0, -64.0, 0.0), altitude, RAW)
+    assert err.right_m == pytest.approx(128.0 * altitude / 640.0)
+    assert err.forward_m == pytest.approx(0.5 + 64.0 * altitude / 640.0)
+
+
+def test_body_altitude_reference_subtracts_the_camera_drop():
+    cfg = dataclasses.replace(RAW, altitude_reference="body")
+    cmd_body = once(cfg, PadMeasurement(200.0, 0.0, 0.0), 4.1)
+    cmd_cam = once(RAW, PadMeasurement(200.0, 0.0, 0.0), 4.0)
+    assert cmd_body.vy_m_s == pytest.approx(cmd_cam.vy_m_s)
+
+
+def test_sign_conventions():
+    h = 6.0
+    right = once(RAW, centred(h, x_px=50.0), h)
+    assert right.vy_m_s > 0 and right.vx_m_s == pytest.approx(0.0, abs=1e-9)
+    ahead = once(RAW, centred(h, dy_px=-50.0), h)
+    assert ahead.vx_m_s > 0 and ahead.vy_m_s == pytest.approx(0.0, abs=1e-9)
+    behind = once(RAW, centred(h, dy_px=50.0), h)
+    assert behind.vx_m_s < 0
+    cw = once(RAW, centred(h, theta_rad=0.2), h)
+    assert cw.yaw_rate_deg_s == pytest.approx(math.degrees(RAW.k3_yaw * 0.2))
+    ccw = once(RAW, centred(h, theta_rad=-0.2), h)
+    assert ccw.yaw_rate_deg_s < 0
+
+
+def test_p_law_is_proportional():
+    h = 5.0
+    one = once(RAW, centred(h, x_px=40.0), h).vy_m_s
+    two = once(RAW, centred(h, x_px=80.0), h).vy_m_s
+    assert two == pytest.approx(2 * one) and one == pytest.approx(RAW.k1_xy * 40 * h / 640)
+
+
+# -- clamps and rate limit ----------------------------------------------------------------------
+
+def test_outputs_are_clamped():
+    cfg = dataclasses.replace(RAW, max_xy_m_s=1.5, max_yaw_rate_deg_s=30.0)
+    cmd = once(cfg, PadMeasurement(600.0, -340.0, 3.0), 10.0)
+    assert math.hypot(cmd.vx_m_s, cmd.vy_m_s) == pytest.approx(1.5)
+    assert cmd.vy_m_s > 0 and cmd.vx_m_s > 0          # direction kept
+    assert cmd.yaw_rate_deg_s == pytest.approx(30.0)
+    assert once(cfg, PadMeasurement(0, 0, -3.0), 10.0).yaw_rate_deg_s == -30.0
+
+
+def test_velocity_command_changes_no_faster_than_max_accel():
+    cfg = ControllerConfig(max_accel_m_s2=1.0, ki_xy=0.0)
+    ctrl = LandingController(cfg)
+    far = PadMeasurement(600.0, 0.0, 0.0)
+    speeds = [math.hypot(c.vx_m_s, c.vy_m_s)
+              for c in (ctrl.update(far, 10.0, i * DT) for i in range(60))]
+    assert speeds[0] == 0.0
+    assert max(b - a for a, b in zip(speeds, speeds[1:])) <= 1.0 * DT + 1e-9
+    assert speeds[-1] == pytest.approx(cfg.max_xy_m_s)
+    # Losing the pad brings the command back to zero at the same gentle rate.
+    lost = [ctrl.update(None, 10.0, 3.0 + i * DT) for i in range(60)]
+    assert math.hypot(lost[0].vx_m_s, lost[0].vy_m_s) == pytest.approx(cfg.max_xy_m_s - DT)
+    assert lost[-1].vx_m_s == 0.0 and lost[-1].vy_m_s == 0.0
+
+
+# -- dwell, stages, descent, land ---------------------------------------------------------------
+
+def test_descent_starts_only_after_the_dwell_inside_the_window():
+    ctrl = LandingController(RAW)
+    cmd, t = run(ctrl, centred(6.0), 6.0, RAW.dwell_s - 2 * DT)
+    assert ctrl.stage == "align" and cmd.vz_m_s == 0.0
+    cmd, t = run(ctrl, centred(6.0), 6.0, 4 * DT, t)
+    assert ctrl.stage == "descend"
+    cmd, t = run(ctrl, centred(6.0), 6.0, DT, t)
+    assert cmd.vz_m_s > 0
+
+
+@pytest.mark.parametrize("off", [
+    {"x_px": 30.0},             # 0.28 m off at 6 m: outside the 0.10 m window
+    {"theta_rad": 0.08},        # heading not converged: the paper's weakness
+])
+def test_no_descent_while_outside_the_window(off):
+    ctrl = LandingController(RAW)
+    cmd, _ = run(ctrl, centred(6.0, **off), 6.0, 5.0)
+    assert ctrl.stage == "align" and cmd.vz_m_s == 0.0
+
+
+def test_leaving_the_window_restarts_the_dwell():
+    ctrl = LandingController(RAW)
+    _, t = run(ctrl, centred(6.0), 6.0, 0.7)
+    _, t = run(ctrl, centred(6.0, theta_rad=0.1), 6.0, DT, t)
+    _, t = run(ctrl, centred(6.0), 6.0, 0.7, t)
+    assert ctrl.stage == "align"
+    run(ctrl, centred(6.0), 6.0, 0.5, t)
+    assert ctrl.stage == "descend"
+
+
+def descending(cfg: ControllerConfig = RAW, altitude: float = 6.0) -> tuple[LandingController, float]:
+    ctrl = LandingController(cfg)
+    _, t = run(ctrl, centred(altitude, cfg), altitude, cfg.dwell_s + 2 * DT)
+    assert ctrl.stage == "descend"
+    return ctrl, t
+
+
+def test_descent_law_is_faster_high_up_and_gentle_at_h_l():
+    speeds = {}
+    for h in (2.2, 3.0, 4.0, 9.0):
+        ctrl, t = descending(altitude=h)
+        speeds[h] = ctrl.update(centred(h), h, t).vz_m_s
+    assert speeds[2.2] == pytest.approx(RAW.k2_z * 0.2 + RAW.descent_min_m_s)
+    assert speeds[2.2] < speeds[3.0] < speeds[4.0] <= speeds[9.0] == RAW.descent_max_m_s
+
+
+def test_descent_slows_and_stops_as_the_error_grows_but_keeps_correcting():
+    ctrl, t = descending()
+    window_px = RAW.align_window_m * RAW.focal_px / 6.0
+    vz = [ctrl.update(centred(6.0, x_px=k * window_px), 6.0, t + i * DT).vz_m_s
+          for i, k in enumerate((0.5, 2.0, 3.5))]
+    assert vz[0] > vz[1] > vz[2] == 0.0
+    assert ctrl.update(centred(6.0, x_px=3.5 * window_px), 6.0, t + 1).vy_m_s > 0
+    assert ctrl.update(centred(6.0, theta_rad=0.2), 6.0, t + 2).vz_m_s == 0.0
+
+
+def descend_to(ctrl: LandingController, t: float, start: float, end: float, **off):
+    """Centred readings while the altitude goes from ``start`` to ``end`` at 1 m/s."""
+    steps = max(1, round(abs(start - end) / DT))
+    cmd = None
+    for i in range(1, steps + 1):
+        h = start + (end - start) * i / steps
+        cmd = ctrl.update(centred(h, **off), h, t + i * DT)
+    return cmd, t + (steps + 1) * DT
+
+
+def test_land_at_h_l_when_centred_and_latched_until_reset():
+    ctrl, t = descending()
+    cmd, t = descend_to(ctrl, t, 6.0, 2.05)
+    assert not cmd.land and cmd.vz_m_s > 0
+    cmd, t = descend_to(ctrl, t, 2.05, 1.95)
+    assert cmd == ControlCommand(0.0, 0.0, 0.0, 0.0, True) and ctrl.stage == "landed"
+    assert ctrl.altitude.altitude_m <= RAW.land_altitude_m
+    assert ctrl.update(None, None, t + 2 * DT).land
+    ctrl.reset()
+    assert ctrl.stage == "align" and not ctrl.update(centred(1.98), 1.98, t + 3 * DT).land
+
+
+def test_at_h_l_but_off_centre_hovers_and_corrects_instead_of_landing():
+    ctrl, t = descending()
+    _, t = descend_to(ctrl, t, 6.0, 1.95, theta_rad=0.1)
+    window_px = RAW.land_window_m * RAW.focal_px / 1.95
+    cmd = ctrl.update(centred(1.95, x_px=2 * window_px), 1.95, t)
+    assert not cmd.land and cmd.vz_m_s == 0.0 and cmd.vy_m_s > 0
+    cmd = ctrl.update(centred(1.95, theta_rad=2 * RAW.land_window_rad), 1.95, t + DT)
+    assert not cmd.land and cmd.yaw_rate_deg_s > 0
+
+
+@pytest.mark.parametrize("bad", [0.0, 0.5, 1.0, 655.35, None, float("nan")])
+def test_a_single_bad_altitude_reading_or_dropout_does_not_trip_h_l(bad):
+    ctrl, t = descending(altitude=4.0)
+    for i in range(10):
+        ctrl.update(centred(4.0), 4.0, t + i * DT)
+    cmd = ctrl.update(centred(4.0), bad, t + 10 * DT)
+    assert not cmd.land and ctrl.stage == "descend"
+    cmd = ctrl.update(centred(4.0), 4.0, t + 11 * DT)
+    assert not cmd.land and cmd.vz_m_s > 0
+
+
+def test_a_long_altitude_dropout_holds_without_landing():
+    ctrl, t = descending(altitude=2.5)
+    _, t = descend_to(ctrl, t, 6.0, 2.5)
+    cmd, t = run(ctrl, centred(2.5), None, 3.0, t)
+    assert cmd.vz_m_s == 0.0 and cmd.vx_m_s == 0.0 and not cmd.land
+    assert ctrl.altitude is None
+
+
+# -- pad lost ------------------------------------------------------------------------------------
+
+def test_pad_lost_holds_then_abandons_descent_and_climbs_to_the_ceiling():
+    cfg = dataclasses.replace(RAW, lost_climb_ceiling_m=6.5)
+    ctrl, t = descending(cfg)
+    cmd, t = run(ctrl, None, 6.0, cfg.lost_timeout_s - 2 * DT, t)
+    assert cmd == ControlCommand(0.0, 0.0, 0.0, 0.0, False) and ctrl.stage == "descend"
+    cmd, t = run(ctrl, None, 6.0, 4 * DT, t)
+    assert ctrl.stage == "align" and cmd.vz_m_s == pytest.approx(-cfg.lost_climb_m_s)
+    assert (cmd.vx_m_s, cmd.vy_m_s, cmd.yaw_rate_deg_s) == (0.0, 0.0, 0.0)
+    cmd, _ = run(ctrl, None, 6.6, 1.0, t)           # above the ceiling: hold
+    assert cmd.vz_m_s == 0.0
+
+
+def test_non_finite_measurement_counts_as_pad_lost():
+    cmd = LandingController(RAW).update(PadMeasurement(float("nan"), 0.0, 0.0), 5.0, 0.0)
+    assert cmd == ControlCommand(0.0, 0.0, 0.0, 0.0, False)
+
+
+# -- heading near +/- pi, integral, time --------------------------------------------------------
+
+def test_heading_noise_across_pi_does_not_reverse_the_turn():
+    ctrl = LandingController(RAW)
+    rates = [ctrl.update(centred(6.0, theta_rad=th), 6.0, i * DT).yaw_rate_deg_s
+             for i, th in enumerate((3.10, -3.12, 3.13, -3.10))]
+    assert all(r > 0 for r in rates)
+    # Once clearly on the other side, the short way is taken again.
+    assert ctrl.update(centred(6.0, theta_rad=-2.0), 6.0, 1.0).yaw_rate_deg_s < 0
+
+
+def test_integral_builds_up_only_near_the_pad_and_is_bounded():
+    cfg = ControllerConfig(max_accel_m_s2=1e9)
+    near = centred(5.0, cfg, x_px=20.0)               # 0.16 m right
+    ctrl = LandingController(cfg)
+    ctrl.update(near, 5.0, 0.0)
+    first = ctrl.update(near, 5.0, DT).vy_m_s
+    later, _ = run(ctrl, near, 5.0, 3.0, 2 * DT)
+    assert later.vy_m_s > first
+    much_later, _ = run(ctrl, near, 5.0, 60.0, 5.0)
+    p_part = cfg.k1_xy * near.x_px * 5.0 / cfg.focal_px
+    assert first == pytest.approx(p_part + cfg.ki_xy * p_part / cfg.k1_xy * DT)
+    assert much_later.vy_m_s == pytest.approx(p_part + cfg.integral_limit_m_s)
+    far = LandingController(cfg)
+    run(far, centred(5.0, cfg, x_px=200.0), 5.0, 3.0)   # 1.6 m off: no windup
+    assert far.update(near, 5.0, 3.0).vy_m_s == pytest.approx(first)
+
+
+def test_time_going_back_is_tolerated_and_non_finite_time_rejected():
+    ctrl = LandingController()
+    ctrl.update(centred(5.0), 5.0, 10.0)
+    cmd = ctrl.update(centred(5.0, x_px=100.0), 5.0, 9.0)
+    assert cmd.vy_m_s == 0.0                          # dt counted as 0: no jump
+    with pytest.raises(ValueError, match="t_s"):
+        ctrl.update(None, 5.0, float("nan"))
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"k1_xy": 0.0}, {"focal_px": -1.0}, {"dwell_s": -0.1}, {"altitude_reference": "sea"},
+    {"descent_min_m_s": 2.0, "descent_max_m_s": 1.0}, {"descent_stop_factor": 1.0},
+    {"land_altitude_m": float("nan")},
+])
+def test_bad_config_is_a_value_error(kwargs):
+    with pytest.raises(ValueError):
+        ControllerConfig(**kwargs)
