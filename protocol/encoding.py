@@ -76,8 +76,9 @@ def split_altitude(altitude_m: float) -> tuple[AltitudeMetres, AltitudeCentimetr
         or not (math.isfinite(altitude_m) and 0.0 <= altitude_m <= MAX_ALTITUDE_M)
     ):
         raise ValueError(f"altitude_m must be in 0..{MAX_ALTITUDE_M} m, got {altitude_m!r}")
-    # Decimal(float) is exact, so the rounding sees the true binary value (no 1.005*100 surprises).
-    centimetres = int(Decimal(float(altitude_m)).scaleb(2).quantize(Decimal(1), rounding=ROUND_HALF_UP))
+    # Decimal(float) is exact: rounding sees the true binary value (no 1.005 * 100 surprise).
+    exact_cm = Decimal(float(altitude_m)).scaleb(2)
+    centimetres = int(exact_cm.quantize(Decimal(1), rounding=ROUND_HALF_UP))
     metres, rest = divmod(centimetres, 100)
     return AltitudeMetres(metres), AltitudeCentimetres(rest)
 
