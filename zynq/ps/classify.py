@@ -1,0 +1,157 @@
+"""Pick the pad's ring, square and rectangle out of the PL's object list.
+
+Rule (docs/detector.md, "Classification"):
+
+1. Square and rectangle candidates by area against ``S``; objects touching the frame border
+   are never candidates (their centroids would be wrong).
+2. A square and a rectangle form a pair when their distance, area ratio and bounding boxes match
+   the marker's geometry for the heading they imply (the rectangle lies across the axis).
+3. A pair is reported with its ring when a ring-sized object of ring-like fill is centred on the
+   pair. Without a ring it is reported only when the ring the pair implies would be cut by the
+   frame border (late in the descent); if the whole ring should be in view but is not seen, the
+   pair is rejected. No acceptable pair: no pad.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sitl.pose import wrap_angle
+from zynq.pl.objects import AREA, X_MAX, X_MIN, Y_MAX, Y_MIN, PLObject, objects_from_table
+from zynq.ps.geometry import PadGeometry
+
+
+@dataclass(frozen=True, slots=True)
+class PadMatch:
+    """The chosen figures and the pad they give (DESIGN.md image conventions)."""
+
+    square: PLObject
+    rectangle: PLObject
+    ring: PLObject | None
+    x_px: float
+    y_px: float
+    theta_rad: float
+    score: float
+
+
+def _inside_frame(table: np.ndarray, width: int, height: int) -> np.ndarray:
+    return ((table[:, X_MIN] > 0) & (table[:, Y_MIN] > 0)
+            & (table[:, X_MAX] < width - 1) & (table[:, Y_MAX] < height - 1))
+
+
+def _between(values: np.ndarray, expected: float, factor: float) -> np.ndarray:
+    return (values >= expected / factor) & (values <= expected * factor)
+
+
+def _near(measured: float, expected: float, rel: float, slack: float) -> float | None:
+    """Relative error if ``measured`` is within ``rel * expected + slack`` of it, else None."""
+    error = abs(measured - expected)
+    if error > rel * expected + slack:
+        return None
+    return error / max(expected, 1.0)
+
+
+class PadClassifier:
+    """Finds the pad among objects, given the expected ring and square sizes in pixels."""
+
+    def __init__(self, geometry: PadGeometry | None = None) -> None:
+        self.geometry = geometry or PadGeometry()
+
+    def match(self, table: np.ndarray, ring_px: int, square_px: int,
+              frame_size: tuple[int, int]) -> PadMatch | None:
+        """The best consistent pad in ``table`` (objects of a ``frame_size`` = (w, h) frame)."""
+        if ring_px <= 0 or square_px <= 0:
+            raise ValueError(f"expected sizes must be positive, got C={ring_px} S={square_px}")
+        g = self.geometry
+        width, height = frame_size
+        inside = _inside_frame(table, width, height)
+        area = table[:, AREA].astype(float)
+        size2 = g.size_tolerance ** 2
+        squares = objects_from_table(table[inside & _between(area, square_px ** 2, size2)])
+        rects = objects_from_table(
+            table[inside & _between(area, g.rect_area_sq * square_px ** 2, size2)])
+        if not squares or not rects:
+            return None
+        box_w = table[:, X_MAX] - table[:, X_MIN] + 1
+        box_h = table[:, Y_MAX] - table[:, Y_MIN] + 1
+        fill = area / (box_w * box_h)
+        rings = objects_from_table(table[
+            inside & _between(box_w, ring_px, g.size_tolerance)
+            & _between(box_h, ring_px, g.size_tolerance)
+            & _between(fill, g.ring_fill, 1.0 + 2.0 * g.shape_tolerance)])
+        best: PadMatch | None = None
+        for square in squares:
+            for rect in rects:
+                score = self._pair_score(square, rect)
+                if score is None:
+                    continue
+                candidate = self._with_ring(square, rect, score, rings, ring_px, square_px,
+                                            frame_size)
+                if candidate is not None and (best is None or _better(candidate, best)):
+                    best = candidate
+        return best
+
+    def _pair_score(self, square: PLObject, rect: PLObject) -> float | None:
+        """Sum of relative errors of the pair's geometry, or None if it is not the marker's."""
+        g = self.geometry
+        rel, slack = g.shape_tolerance, g.slack_px
+        side = math.sqrt(square.area)
+        dx, dy = square.cx - rect.cx, square.cy - rect.cy
+        distance = math.hypot(dx, dy)
+        if distance == 0.0:
+            return None
+        ux, uy = abs(dx) / distance, abs(dy) / distance
+        # Bounding boxes the heading implies: square side-on to the axis, rectangle across it.
+        square_box = (ux + uy) * side
+        checks = (
+            (distance, g.part_distance_sq * side),
+            (math.sqrt(rect.area / square.area), math.sqrt(g.rect_area_sq)),
+            (square.width, square_box), (square.height, square_box),
+            (rect.width, (g.rect_width_sq * ux + g.rect_length_sq * uy) * side),
+            (rect.height, (g.rect_width_sq * uy + g.rect_length_sq * ux) * side),
+        )
+        total = 0.0
+        for i, (measured, expected) in enumerate(checks):
+            error = _near(measured, expected, rel, slack if i != 1 else 0.0)
+            if error is None:
+                return None
+            total += error
+        return total
+
+    def _with_ring(self, square: PLObject, rect: PLObject, score: float,
+                   rings: tuple[PLObject, ...], ring_px: int, square_px: int,
+                   frame_size: tuple[int, int]) -> PadMatch | None:
+        g = self.geometry
+        mid_x, mid_y = (square.cx + rect.cx) / 2.0, (square.cy + rect.cy) / 2.0
+        # The ring this pair implies, scaled by how big the square really is.
+        radius = ring_px / 2.0 * math.sqrt(square.area) / square_px
+        chosen = None
+        for ring in rings:
+            offset = math.hypot(ring.cx - mid_x, ring.cy - mid_y)
+            if offset > g.shape_tolerance * radius * 0.5 + g.slack_px or _near(
+                    (ring.width + ring.height) / 4.0, radius, g.shape_tolerance,
+                    g.slack_px) is None:
+                continue
+            if chosen is None or offset < math.hypot(chosen.cx - mid_x, chosen.cy - mid_y):
+                chosen = ring
+        if chosen is None:
+            width, height = frame_size
+            reach = radius * (1.0 + g.shape_tolerance) + g.slack_px
+            whole_ring_in_view = (mid_x - reach >= 0 and mid_y - reach >= 0
+                                  and mid_x + reach <= width - 1 and mid_y + reach <= height - 1)
+            if whole_ring_in_view:
+                return None
+        theta = wrap_angle(math.atan2(square.cx - rect.cx, -(square.cy - rect.cy)))
+        width, height = frame_size
+        return PadMatch(square, rect, chosen, mid_x - (width - 1) / 2.0,
+                        mid_y - (height - 1) / 2.0, theta, score)
+
+
+def _better(a: PadMatch, b: PadMatch) -> bool:
+    """A pair confirmed by its ring beats one without; then the lower geometry error wins."""
+    if (a.ring is None) != (b.ring is None):
+        return a.ring is not None
+    return a.score < b.score
