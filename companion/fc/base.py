@@ -1,0 +1,123 @@
+"""The flight-controller interface the landing session codes against, whatever the backend.
+
+Backends (pymavlink now, MAVSDK later) implement the abstract methods; the bounded waiting loop
+lives here once. Every wait runs on the :class:`~companion.clock.Clock`: ``poll()`` then
+``clock.sleep(tick)`` until a predicate holds or the deadline passes, so in lockstep a wait
+advances the simulation and with real hardware it paces on the wall clock.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from types import TracebackType
+
+from companion.clock import Clock
+from companion.fc.errors import FlightControllerTimeout
+from companion.fc.telemetry import Telemetry
+
+
+class FlightController(ABC):
+    """One autopilot (PX4 or ArduPilot) behind one link.
+
+    Call ``poll()`` regularly (every few tens of milliseconds) between the other calls: it
+    drains telemetry and keeps the setpoint stream and the companion's HEARTBEAT going. Used as
+    a context manager, an exception inside the block triggers ``fail_safe()`` before ``close()``.
+    """
+
+    def __init__(self, clock: Clock, poll_interval_s: float) -> None:
+        if not poll_interval_s > 0:
+            raise ValueError(f"poll_interval_s must be > 0, got {poll_interval_s}")
+        self.clock = clock
+        self.poll_interval_s = poll_interval_s
+
+    @property
+    @abstractmethod
+    def autopilot(self) -> str:
+        """``"px4"`` or ``"ardupilot"``, from the first HEARTBEAT (NotConnectedError before)."""
+
+    @property
+    @abstractmethod
+    def telemetry(self) -> Telemetry:
+        """The latest telemetry, with the clock time each part was received."""
+
+    @property
+    @abstractmethod
+    def local_port(self) -> int | None:
+        """The local UDP port of a udpin:// or udpout:// link, None for TCP and serial."""
+
+    @abstractmethod
+    def connect(self, timeout_s: float = 10.0) -> None:
+        """Wait for an autopilot's HEARTBEAT, detect its flavour, request telemetry streams."""
+
+    @abstractmethod
+    def poll(self) -> None:
+        """Handle everything received so far without blocking; send what is due."""
+
+    @abstractmethod
+    def wait_ready(self, timeout_s: float = 60.0, *, need_rangefinder: bool = False) -> None:
+        """Wait for a position estimate, attitude, pre-arm checks (and rangefinder messages)."""
+
+    @abstractmethod
+    def arm(self) -> None: ...
+
+    @abstractmethod
+    def disarm(self) -> None: ...
+
+    @abstractmethod
+    def takeoff(self, altitude_m: float, timeout_s: float = 30.0) -> None:
+        """Climb to ``altitude_m`` above the take-off point (the vehicle must be armed)."""
+
+    @abstractmethod
+    def fly_to(self, north_m: float, east_m: float, altitude_m: float, yaw_rad: float,
+               timeout_s: float = 30.0) -> None:
+        """Fly to a local NED position (altitude up) and yaw, then hold there."""
+
+    @abstractmethod
+    def start_offboard(self) -> None:
+        """Stream zero-velocity setpoints, then switch to the offboard mode (HEARTBEAT-confirmed)."""
+
+    @abstractmethod
+    def send_velocity_body(self, forward_m_s: float, right_m_s: float, down_m_s: float,
+                           yaw_rate_rad_s: float) -> None:
+        """Body-frame (FRD, yaw-relative) velocity and yaw rate (clockwise positive)."""
+
+    @abstractmethod
+    def hold(self) -> None: ...
+
+    @abstractmethod
+    def land(self) -> None: ...
+
+    @abstractmethod
+    def wait_landed(self, timeout_s: float = 60.0) -> None:
+        """Wait for touchdown and disarm."""
+
+    @abstractmethod
+    def fail_safe(self) -> None:
+        """Best effort, never raises: stop offboard, then hold (or land)."""
+
+    @abstractmethod
+    def close(self) -> None: ...
+
+    def __enter__(self) -> "FlightController":
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        if exc_type is not None:
+            self.fail_safe()
+        self.close()
+
+    def _wait_until(self, done: Callable[[], bool], timeout_s: float,
+                    describe: Callable[[], str]) -> None:
+        """Poll until ``done()``; past the deadline raise FlightControllerTimeout(describe())."""
+        if not timeout_s >= 0:
+            raise ValueError(f"timeout_s must be >= 0, got {timeout_s}")
+        deadline = self.clock.now() + timeout_s
+        while True:
+            self.poll()
+            if done():
+                return
+            if self.clock.now() >= deadline:
+                raise FlightControllerTimeout(describe())
+            self.clock.sleep(self.poll_interval_s)

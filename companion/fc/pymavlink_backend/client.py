@@ -1,0 +1,541 @@
+"""The flight-controller client on pymavlink: commands with ACKs, confirmed modes, setpoint stream.
+
+pymavlink is used only as the MAVLink 2 codec (common dialect, fed the bytes a
+:class:`~companion.fc.transport.Transport` returns); no ``mavutil`` state. Every wait is bounded
+on the injected clock and keeps polling, so telemetry, the companion's HEARTBEAT and the setpoint
+stream never stall while a call waits.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from companion.clock import Clock
+from companion.fc.base import FlightController
+from companion.fc.errors import (CommandRejected, CommandTimeout, FlightControllerError,
+                                 FlightControllerTimeout, ModeChangeError, NotConnectedError)
+from companion.fc.pymavlink_backend.decode import TelemetryDecoder
+from companion.fc.pymavlink_backend.personality import Personality, personality_for
+from companion.fc.telemetry import LandedState, Telemetry
+from companion.fc.transport import Transport
+from sitl.pose import wrap_angle
+
+logger = logging.getLogger(__name__)
+TRACE = 5  # per-message traffic, below DEBUG
+
+_IGNORE_POSITION = (mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE
+                    | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+                    | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE)
+_IGNORE_VELOCITY = (mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE
+                    | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
+                    | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE)
+_IGNORE_ACCEL = (mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
+                 | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+                 | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE)
+MASK_VELOCITY_YAW_RATE = _IGNORE_POSITION | _IGNORE_ACCEL | mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+MASK_POSITION_YAW = (_IGNORE_VELOCITY | _IGNORE_ACCEL
+                     | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
+
+# ArduPilot sends only HEARTBEAT until asked; these rates follow PX4's onboard link.
+DEFAULT_STREAM_RATES_HZ = {"ATTITUDE": 50.0, "LOCAL_POSITION_NED": 30.0,
+                           "GLOBAL_POSITION_INT": 10.0, "DISTANCE_SENSOR": 10.0,
+                           "EXTENDED_SYS_STATE": 5.0, "SYS_STATUS": 2.0}
+
+_RESULT_TEXT = {
+    mavlink.MAV_RESULT_TEMPORARILY_REJECTED: "valid, but the autopilot cannot do it right now",
+    mavlink.MAV_RESULT_DENIED: "not allowed in the vehicle's current state",
+    mavlink.MAV_RESULT_UNSUPPORTED: "the autopilot does not support this command",
+    mavlink.MAV_RESULT_FAILED: "the autopilot tried and failed",
+    mavlink.MAV_RESULT_COMMAND_LONG_ONLY: "the autopilot wants it as COMMAND_LONG",
+    mavlink.MAV_RESULT_COMMAND_INT_ONLY: "the autopilot wants it as COMMAND_INT",
+}
+_IN_PROGRESS_LIMIT_S = 30.0  # an autopilot that keeps saying IN_PROGRESS does not hold us forever
+_NON_AUTOPILOT_TYPES = {mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+                        mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_CAMERA}
+
+
+@dataclass(frozen=True, slots=True)
+class _VelocityTarget:
+    forward_m_s: float
+    right_m_s: float
+    down_m_s: float
+    yaw_rate_rad_s: float
+    given_s: float  # clock time the caller gave it: the stream stops repeating it when stale
+
+
+@dataclass(frozen=True, slots=True)
+class _PositionTarget:
+    north_m: float
+    east_m: float
+    down_m: float
+    yaw_rad: float
+
+
+def _enum_name(enum: str, value: int, prefix: str) -> str:
+    entry = mavlink.enums[enum].get(value)
+    return entry.name.removeprefix(prefix) if entry else f"{value}"
+
+
+def _command_name(command_id: int) -> str:
+    return _enum_name("MAV_CMD", command_id, "MAV_CMD_")
+
+
+def _require_finite(**values: float) -> None:
+    for name, value in values.items():
+        if not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ValueError(f"{name} must be a finite number, got {value!r}")
+
+
+def _require_positive(**values: float) -> None:
+    for name, value in values.items():
+        if not isinstance(value, (int, float)) or not value > 0 or math.isinf(value):
+            raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+class PymavlinkFlightController(FlightController):
+    """PX4 or ArduCopter over one MAVLink 2 link (see docs/flight_controller.md for options)."""
+
+    def __init__(self, transport: Transport, clock: Clock, *, name: str,
+                 source_system: int = 245,
+                 source_component: int = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER,
+                 target_system: int | None = None,
+                 setpoint_rate_hz: float = 20.0,
+                 setpoint_timeout_s: float = 1.0,
+                 offboard_warmup_s: float = 1.0,
+                 ack_timeout_s: float = 1.0,
+                 command_retries: int = 2,
+                 mode_timeout_s: float = 4.0,
+                 poll_interval_s: float = 0.02,
+                 heartbeat_interval_s: float = 1.0,
+                 fresh_s: float = 1.0,
+                 position_tolerance_m: float = 0.3,
+                 yaw_tolerance_rad: float = 0.05,
+                 speed_tolerance_m_s: float = 0.3,
+                 altitude_tolerance_m: float = 0.3,
+                 stream_rates_hz: Mapping[str, float] | None = None,
+                 fail_safe_action: str = "hold") -> None:
+        super().__init__(clock, poll_interval_s)
+        _require_positive(setpoint_rate_hz=setpoint_rate_hz, setpoint_timeout_s=setpoint_timeout_s,
+                          offboard_warmup_s=offboard_warmup_s, ack_timeout_s=ack_timeout_s,
+                          mode_timeout_s=mode_timeout_s, heartbeat_interval_s=heartbeat_interval_s,
+                          fresh_s=fresh_s, position_tolerance_m=position_tolerance_m,
+                          yaw_tolerance_rad=yaw_tolerance_rad,
+                          speed_tolerance_m_s=speed_tolerance_m_s,
+                          altitude_tolerance_m=altitude_tolerance_m)
+        if not isinstance(command_retries, int) or command_retries < 0:
+            raise ValueError(f"command_retries must be an integer >= 0, got {command_retries!r}")
+        if fail_safe_action not in ("hold", "land"):
+            raise ValueError(f"fail_safe_action must be 'hold' or 'land', got {fail_safe_action!r}")
+        rates = dict(DEFAULT_STREAM_RATES_HZ if stream_rates_hz is None else stream_rates_hz)
+        for message, hz in rates.items():
+            if not hasattr(mavlink, f"MAVLINK_MSG_ID_{message}"):
+                raise ValueError(f"stream_rates_hz: unknown MAVLink message {message!r}")
+            _require_positive(**{f"stream_rates_hz[{message}]": hz})
+        self._transport = transport
+        self._name = name
+        self._mav = mavlink.MAVLink(transport, source_system, source_component)
+        self._mav.robust_parsing = True  # corrupt bytes become BAD_DATA, never an exception
+        self._wanted_system = target_system
+        self._setpoint_period_s = 1.0 / setpoint_rate_hz
+        self._setpoint_timeout_s = setpoint_timeout_s
+        self._warmup_s = offboard_warmup_s
+        self._ack_timeout_s = ack_timeout_s
+        self._retries = command_retries
+        self._mode_timeout_s = mode_timeout_s
+        self._heartbeat_interval_s = heartbeat_interval_s
+        self._fresh_s = fresh_s
+        self._position_tolerance_m = position_tolerance_m
+        self._yaw_tolerance_rad = yaw_tolerance_rad
+        self._speed_tolerance_m_s = speed_tolerance_m_s
+        self._altitude_tolerance_m = altitude_tolerance_m
+        self._stream_rates_hz = rates
+        self._fail_safe_action = fail_safe_action
+
+        self._personality: Personality | None = None
+        self._target: tuple[int, int] | None = None
+        self._decoder: TelemetryDecoder | None = None
+        self._acks: dict[int, object] = {}
+        self._heard: set[str] = set()  # other HEARTBEATs, for a useful connect() error
+        self._stream: _VelocityTarget | _PositionTarget | None = None
+        self._last_stream_s = -math.inf
+        self._last_heartbeat_s = -math.inf
+        self._stale_reported = False
+        self._closed = False
+
+    # ---- state ---------------------------------------------------------------------------
+
+    @property
+    def autopilot(self) -> str:
+        return self._need_personality().name
+
+    @property
+    def telemetry(self) -> Telemetry:
+        return self._decoder.telemetry if self._decoder else Telemetry()
+
+    @property
+    def local_port(self) -> int | None:
+        return self._transport.local_port
+
+    def _need_personality(self) -> Personality:
+        if self._closed:
+            raise NotConnectedError(f"the link to {self._name} is closed")
+        if self._personality is None:
+            raise NotConnectedError(f"not connected to {self._name}: call connect() first")
+        return self._personality
+
+    # ---- inbound ---------------------------------------------------------------------------
+
+    def poll(self) -> None:
+        if self._closed:
+            raise NotConnectedError(f"the link to {self._name} is closed")
+        data = self._transport.read()
+        if data:
+            now = self.clock.now()
+            for msg in self._mav.parse_buffer(data) or ():
+                self._handle(msg, now)
+        self._send_due(self.clock.now())
+
+    def _handle(self, msg: mavlink.MAVLink_message, now: float) -> None:
+        kind = msg.get_type()
+        logger.log(TRACE, "recv %s from %d/%d", kind, msg.get_srcSystem(), msg.get_srcComponent())
+        if kind == "BAD_DATA" or kind.startswith("UNKNOWN"):
+            return
+        source = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self._target is None:
+            if kind == "HEARTBEAT":
+                self._consider_heartbeat(msg, source, now)
+            return
+        if source[0] != self._target[0]:
+            return
+        if kind == "COMMAND_ACK":
+            # MAVLink 2 ACKs name their addressee; 0 (or a MAVLink 1 ACK) means everyone
+            if msg.target_system in (0, self._mav.srcSystem):
+                self._acks[msg.command] = msg
+            return
+        if source[1] == self._target[1]:  # telemetry from the autopilot itself, not a gimbal
+            self._decoder.update(msg, now)
+
+    def _consider_heartbeat(self, msg, source: tuple[int, int], now: float) -> None:
+        personality = personality_for(msg.autopilot)
+        wanted = self._wanted_system in (None, source[0])
+        if personality is None or msg.type in _NON_AUTOPILOT_TYPES or not wanted:
+            self._heard.add(f"system {source[0]} component {source[1]} "
+                            f"({_enum_name('MAV_AUTOPILOT', msg.autopilot, 'MAV_AUTOPILOT_')})")
+            return
+        self._personality = personality
+        self._target = source
+        self._decoder = TelemetryDecoder(personality)
+        self._decoder.update(msg, now)
+
+    # ---- outbound --------------------------------------------------------------------------
+
+    def _send_due(self, now: float) -> None:
+        if now - self._last_heartbeat_s >= self._heartbeat_interval_s:
+            self._mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+                                     mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)
+            self._last_heartbeat_s = now
+        if self._stream is not None and now - self._last_stream_s >= self._setpoint_period_s:
+            self._send_setpoint(now)
+
+    def _send_setpoint(self, now: float) -> None:
+        target = self._stream
+        system, component = self._target
+        boot_ms = int(now * 1000) & 0xFFFFFFFF
+        if isinstance(target, _VelocityTarget):
+            if now - target.given_s > self._setpoint_timeout_s:
+                # fail closed: a setpoint nobody renewed is not repeated, the vehicle stops
+                if not self._stale_reported:
+                    logger.warning("no new velocity setpoint for %.2f s: streaming zero velocity",
+                                   now - target.given_s)
+                    self._stale_reported = True
+                target = _VelocityTarget(0.0, 0.0, 0.0, 0.0, target.given_s)
+            self._mav.set_position_target_local_ned_send(
+                boot_ms, system, component, self._personality.body_velocity_frame,
+                MASK_VELOCITY_YAW_RATE, 0.0, 0.0, 0.0, target.forward_m_s, target.right_m_s,
+                target.down_m_s, 0.0, 0.0, 0.0, 0.0, target.yaw_rate_rad_s)
+        else:
+            self._mav.set_position_target_local_ned_send(
+                boot_ms, system, component, mavlink.MAV_FRAME_LOCAL_NED, MASK_POSITION_YAW,
+                target.north_m, target.east_m, target.down_m, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                target.yaw_rad, 0.0)
+        logger.log(TRACE, "sent setpoint %s", target)
+        self._last_stream_s = now
+
+    def _set_stream(self, target: _VelocityTarget | _PositionTarget | None) -> None:
+        self._stream = target
+        if target is not None:
+            self._send_setpoint(self.clock.now())
+
+    def _command(self, command_id: int, *params: float) -> None:
+        """COMMAND_LONG with retries (confirmation counts up) until its matching COMMAND_ACK."""
+        system, component = self._target
+        padded = list(params) + [0.0] * (7 - len(params))
+        name = _command_name(command_id)
+        started = self.clock.now()
+        for attempt in range(self._retries + 1):
+            self._acks.pop(command_id, None)
+            self._mav.command_long_send(system, component, command_id, attempt, *padded)
+            logger.debug("sent %s %s (attempt %d)", name, padded, attempt + 1)
+            deadline = self.clock.now() + self._ack_timeout_s
+            while self.clock.now() < deadline:
+                self.clock.sleep(self.poll_interval_s)
+                self.poll()
+                ack = self._acks.pop(command_id, None)
+                if ack is None:
+                    continue
+                if ack.result == mavlink.MAV_RESULT_IN_PROGRESS:
+                    deadline = min(self.clock.now() + self._ack_timeout_s,
+                                   started + _IN_PROGRESS_LIMIT_S)
+                    continue
+                if ack.result == mavlink.MAV_RESULT_ACCEPTED:
+                    return
+                result = _enum_name("MAV_RESULT", ack.result, "MAV_RESULT_")
+                raise CommandRejected(name, command_id, result, ack.result,
+                                      _RESULT_TEXT.get(ack.result, "unknown result"))
+        raise CommandTimeout(name, self._retries + 1, self._ack_timeout_s)
+
+    # ---- connection ------------------------------------------------------------------------
+
+    def connect(self, timeout_s: float = 10.0) -> None:
+        if self._closed:
+            raise NotConnectedError(f"the link to {self._name} is closed")
+        if self._target is not None:
+            return
+
+        def describe() -> str:
+            heard = "; heard only " + ", ".join(sorted(self._heard)) if self._heard else (
+                "; nothing received")
+            return f"no PX4 or ArduPilot HEARTBEAT on {self._name} within {timeout_s:g} s{heard}"
+
+        self._wait_until(lambda: self._target is not None, timeout_s, describe)
+        logger.info("connected to %s on %s (system %d, component %d)", self.autopilot, self._name,
+                    *self._target)
+        if self._personality.needs_stream_requests:
+            self._request_streams()
+
+    def _request_streams(self) -> None:
+        for message, hz in self._stream_rates_hz.items():
+            message_id = getattr(mavlink, f"MAVLINK_MSG_ID_{message}")
+            try:
+                self._command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, 1e6 / hz)
+            except (CommandRejected, CommandTimeout) as exc:
+                logger.warning("stream %s at %g Hz not set up: %s", message, hz, exc)
+
+    def wait_ready(self, timeout_s: float = 60.0, *, need_rangefinder: bool = False) -> None:
+        personality = self._need_personality()
+
+        def missing() -> list[str]:
+            tel, now = self.telemetry, self.clock.now()
+
+            def stale(t: float | None) -> bool:
+                return t is None or now - t > self._fresh_s
+
+            items = []
+            if stale(tel.position_time_s):
+                items.append("a position estimate (LOCAL_POSITION_NED)")
+            if stale(tel.attitude_time_s):
+                items.append("attitude (ATTITUDE)")
+            if personality.takeoff_params(tel, 1.0) is None:
+                items.append("the AMSL altitude for takeoff (GLOBAL_POSITION_INT)")
+            if tel.prearm_ok is False:
+                items.append("passing pre-arm checks (SYS_STATUS)")
+            if need_rangefinder and stale(tel.distance_time_s):
+                items.append("downward rangefinder messages (DISTANCE_SENSOR)")
+            return items
+
+        self._wait_until(lambda: not missing(), timeout_s, lambda: (
+            f"{personality.name} not ready after {timeout_s:g} s: still waiting for "
+            + ", ".join(missing())))
+
+    # ---- modes and commands ----------------------------------------------------------------
+
+    def _set_mode(self, mode: str) -> None:
+        """DO_SET_MODE, then wait until HEARTBEAT shows the mode (its ACK proves nothing)."""
+        personality = self._need_personality()
+        if self.telemetry.mode == mode:
+            return
+        main, sub = personality.mode_params(mode)
+        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if self.telemetry.armed:
+            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # as MAVSDK does: never implies disarm
+        try:
+            self._command(mavlink.MAV_CMD_DO_SET_MODE, base, main, sub)
+        except CommandRejected as exc:
+            raise ModeChangeError(mode, self.telemetry.mode, exc.result, exc.text) from exc
+        except CommandTimeout as exc:
+            raise ModeChangeError(mode, self.telemetry.mode, "NO_ACK", str(exc)) from exc
+        try:
+            self._wait_until(lambda: self.telemetry.mode == mode, self._mode_timeout_s, str)
+        except FlightControllerTimeout as exc:
+            raise ModeChangeError(
+                mode, self.telemetry.mode, "ACCEPTED",
+                f"the mode did not appear in HEARTBEAT within {self._mode_timeout_s:g} s") from exc
+        logger.info("mode %s", mode)
+
+    def _arm_disarm(self, arm: bool) -> None:
+        self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0)
+        state = "armed" if arm else "disarmed"
+        self._wait_until(lambda: self.telemetry.armed is arm, self._mode_timeout_s, lambda: (
+            f"COMPONENT_ARM_DISARM was accepted but HEARTBEAT did not show the vehicle {state} "
+            f"within {self._mode_timeout_s:g} s"))
+        logger.info(state)
+
+    def arm(self) -> None:
+        personality = self._need_personality()
+        if self.telemetry.armed:
+            return
+        if personality.arm_mode is not None:
+            self._set_mode(personality.arm_mode)
+        self._arm_disarm(True)
+
+    def disarm(self) -> None:
+        self._need_personality()
+        if self.telemetry.armed is False:
+            return
+        self._arm_disarm(False)
+
+    def takeoff(self, altitude_m: float, timeout_s: float = 30.0) -> None:
+        personality = self._need_personality()
+        _require_positive(altitude_m=altitude_m)
+        if not self.telemetry.armed:
+            raise FlightControllerError("takeoff needs an armed vehicle: call arm() first")
+        params = personality.takeoff_params(self.telemetry, altitude_m)
+        if params is None:
+            raise FlightControllerError(
+                f"{personality.name} takeoff needs the AMSL altitude (GLOBAL_POSITION_INT), "
+                "none received yet: call wait_ready() first")
+        if personality.arm_mode is not None:
+            self._set_mode(personality.arm_mode)
+        self._command(mavlink.MAV_CMD_NAV_TAKEOFF, *params)
+        goal = altitude_m - self._altitude_tolerance_m
+        self._wait_until(lambda: self._altitude() >= goal, timeout_s, lambda: (
+            f"takeoff to {altitude_m:g} m: at {self._altitude():.2f} m after {timeout_s:g} s "
+            f"(mode {self.telemetry.mode})"))
+        logger.info("took off to %.2f m", self._altitude())
+
+    def _altitude(self) -> float:
+        pose = self.telemetry.pose
+        return -math.inf if pose is None else pose.altitude_m
+
+    def _enter_offboard(self, target: _VelocityTarget | _PositionTarget) -> None:
+        """Start streaming ``target``; switch to the offboard mode after the warm-up."""
+        personality = self._need_personality()
+        self._set_stream(target)
+        if self.telemetry.mode != personality.offboard_mode:
+            start = self.clock.now()
+            # PX4 accepts OFFBOARD only after it has seen the stream for a while
+            self._wait_until(lambda: self.clock.now() - start >= self._warmup_s,
+                             self._warmup_s + 1.0, str)
+            try:
+                self._set_mode(personality.offboard_mode)
+            except ModeChangeError:
+                self._stream = None
+                raise
+
+    def fly_to(self, north_m: float, east_m: float, altitude_m: float, yaw_rad: float,
+               timeout_s: float = 30.0) -> None:
+        _require_finite(north_m=north_m, east_m=east_m, yaw_rad=yaw_rad)
+        _require_positive(altitude_m=altitude_m)
+        target = _PositionTarget(north_m, east_m, -altitude_m, wrap_angle(yaw_rad))
+        self._enter_offboard(target)
+
+        def errors() -> tuple[float, float, float]:
+            tel = self.telemetry
+            if tel.pose is None or tel.velocity_ned_m_s is None:
+                return math.inf, math.inf, math.inf
+            p = tel.pose
+            distance = math.dist((p.north_m, p.east_m, p.down_m),
+                                 (target.north_m, target.east_m, target.down_m))
+            return (distance, abs(wrap_angle(target.yaw_rad - p.yaw_rad)),
+                    math.hypot(*tel.velocity_ned_m_s))
+
+        def arrived() -> bool:
+            distance, yaw_error, speed = errors()
+            return (distance <= self._position_tolerance_m and yaw_error <= self._yaw_tolerance_rad
+                    and speed <= self._speed_tolerance_m_s)
+
+        self._wait_until(arrived, timeout_s, lambda: (
+            "fly_to ({:g}, {:g}, {:g} m, yaw {:.3f} rad): still {:.2f} m and {:.3f} rad away, "
+            "moving {:.2f} m/s after {:g} s").format(north_m, east_m, altitude_m, yaw_rad,
+                                                     *errors(), timeout_s))
+        logger.info("reached (%.2f, %.2f, %.2f m, yaw %.3f)", north_m, east_m, altitude_m, yaw_rad)
+        self.hold()
+
+    def start_offboard(self) -> None:
+        self._enter_offboard(_VelocityTarget(0.0, 0.0, 0.0, 0.0, self.clock.now()))
+
+    def send_velocity_body(self, forward_m_s: float, right_m_s: float, down_m_s: float,
+                           yaw_rate_rad_s: float) -> None:
+        _require_finite(forward_m_s=forward_m_s, right_m_s=right_m_s, down_m_s=down_m_s,
+                        yaw_rate_rad_s=yaw_rate_rad_s)
+        if not isinstance(self._stream, _VelocityTarget):
+            raise FlightControllerError("send_velocity_body() needs start_offboard() first")
+        self._stale_reported = False
+        self._set_stream(_VelocityTarget(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s,
+                                         self.clock.now()))
+
+    def hold(self) -> None:
+        personality = self._need_personality()
+        if personality.hold_by_position_target:
+            # ArduCopter LOITER takes climb rate and drift from the RC sticks; GUIDED with a
+            # position target at the current pose holds without RC and never times out.
+            pose = self.telemetry.pose
+            if pose is None:
+                raise FlightControllerError("hold needs a position estimate, none received yet")
+            self._set_stream(_PositionTarget(pose.north_m, pose.east_m, pose.down_m, pose.yaw_rad))
+            self._set_mode(personality.hold_mode)
+            return
+        self._set_mode(personality.hold_mode)  # the stream runs until the switch is confirmed
+        self._stream = None
+
+    def land(self) -> None:
+        self._set_mode(self._need_personality().land_mode)
+        self._stream = None
+
+    def wait_landed(self, timeout_s: float = 60.0) -> None:
+        self._need_personality()
+
+        def landed() -> bool:
+            tel = self.telemetry
+            return tel.armed is False and tel.landed_state in (LandedState.ON_GROUND,
+                                                               LandedState.UNDEFINED)
+
+        self._wait_until(landed, timeout_s, lambda: (
+            f"not landed after {timeout_s:g} s: altitude {self._altitude():.2f} m, "
+            f"{'armed' if self.telemetry.armed else 'disarmed'}, mode {self.telemetry.mode}, "
+            f"landed state {self.telemetry.landed_state.name}"))
+        logger.info("landed and disarmed")
+
+    def fail_safe(self) -> None:
+        if self._closed or self._target is None:
+            return
+        try:
+            if isinstance(self._stream, _VelocityTarget):
+                self._set_stream(_VelocityTarget(0.0, 0.0, 0.0, 0.0, self.clock.now()))
+            tel = self.telemetry
+            if not tel.armed or tel.landed_state == LandedState.ON_GROUND:
+                self._stream = None
+                return
+            if self._fail_safe_action == "hold":
+                try:
+                    self.hold()
+                    logger.warning("fail-safe: holding")
+                    return
+                except Exception as exc:  # the land attempt below is the fallback
+                    logger.warning("fail-safe: hold failed (%s), landing", exc)
+            self.land()
+            logger.warning("fail-safe: landing")
+        except Exception as exc:  # best effort by contract: report, never raise
+            logger.error("fail-safe could not command the vehicle: %s", exc)
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._stream = None
+        self._closed = True
+        self._transport.close()
