@@ -201,3 +201,18 @@ class Firmware:
         self._frame = None
         self._fresh.clear()
         self._state = FirmwareState.IDLE
+
+
+def default_firmware(mode: FrameMode = FrameMode.LATEST, pipeline: str = "fast") -> Firmware:
+    """The twin as shipped: the marker detector on the ``fast`` or ``reference`` PL pipeline and
+    the landing controller with its default configuration."""
+    from zynq.controller import ControllerConfig, LandingController
+    from zynq.pl.fast import FastPipeline
+    from zynq.pl.reference import ReferencePipeline
+    from zynq.ps import MarkerDetector
+
+    pipelines = {"fast": FastPipeline, "reference": ReferencePipeline}
+    if pipeline not in pipelines:
+        raise ValueError(f"pipeline must be one of {sorted(pipelines)}, got {pipeline!r}")
+    detector = MarkerDetector(pipelines[pipeline]())
+    return Firmware(detector, LandingController(ControllerConfig()), mode)

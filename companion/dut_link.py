@@ -1,0 +1,425 @@
+"""The PC side of the DUT protocol: trigger, answer ``a:``/``f:``, collect setpoints per frame.
+
+One class, :class:`DutLink`, over a byte link and a frame sink, whatever the DUT is:
+
+- the twin in this process: :class:`InProcessTwin` is both link and sink, a synchronous adapter
+  around :class:`zynq.firmware.Firmware` (deterministic, no threads): :func:`open_in_process_twin`;
+- the twin in its own process behind a real pty pair and the Unix-socket video transport:
+  :class:`TwinProcess` (spawns ``hil-landing dut``);
+- a real board: :func:`open_serial_dut` over a serial port, frames going to a display output.
+
+Per frame the DUT asks ``a:`` (answered with the altitude, ``AmddAcdd``) then ``f:`` (answered
+with :func:`sitl.marker.expected_sizes_px` of that altitude, ``CdddSddd``) and ends with ``v:`` and
+``y:``, or ``l:`` (see :mod:`zynq.firmware`). :meth:`DutLink.exchange` is the lockstep call: one
+frame, its answers, its reply, bounded by a wall-clock timeout. :meth:`DutLink.push` is the
+real-time call: send the newest frame, answer what was asked, return the replies that arrived.
+
+Bad messages are counted: the line decoder's malformed lines and skipped bytes, plus messages
+that make no sense where they came (a ``y:`` without its ``v:``, an ack nobody asked for, a reply
+to an older frame after a timeout).
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from protocol.decoding import DutLineDecoder
+from protocol.encoding import MAX_ALTITUDE_M, encode, encode_altitude, encode_figures
+from protocol.errors import HilLandingError
+from protocol.messages import (
+    DutMessage,
+    Land,
+    NeedAltitude,
+    NeedFigures,
+    Trigger,
+    TriggerAck,
+    VelocitySetpoint,
+    YawRateSetpoint,
+)
+from zynq.video import FrameMode, FrameSink, VideoFrame
+
+logger = logging.getLogger(__name__)
+
+READ_SLICE_S = 0.05  # longest single wait on the link, so deadlines are kept closely
+
+
+class DutLinkError(HilLandingError):
+    """The DUT link failed."""
+
+
+class DutTimeoutError(DutLinkError, TimeoutError):
+    """The DUT did not answer in time; ``waiting_for`` says what was expected, ``waited_s`` how long."""
+
+    def __init__(self, message: str, waiting_for: str, waited_s: float) -> None:
+        super().__init__(message)
+        self.waiting_for = waiting_for
+        self.waited_s = waited_s
+
+
+class ByteLink(Protocol):
+    """What :class:`DutLink` needs of a link; :class:`protocol.serial_link.SerialLink` is one."""
+
+    def write(self, data: bytes) -> None: ...
+
+    def read(self, timeout: float) -> bytes:
+        """Wait up to ``timeout`` s for at least one byte; all that arrived (b"" if none)."""
+        ...
+
+    def close(self) -> None: ...
+
+
+@dataclass(frozen=True, slots=True)
+class DutReply:
+    """What the DUT answered to one frame: a velocity + yaw-rate setpoint, or land.
+
+    ``frame_id``: the frame it answers (in real time: the newest frame sent when the DUT asked
+    ``a:`` for it). ``latency_s``: wall-clock time from sending that frame to the reply's arrival.
+    """
+
+    frame_id: int
+    land: bool
+    vx_m_s: float
+    vy_m_s: float
+    vz_m_s: float
+    yaw_rate_deg_s: float
+    latency_s: float
+
+
+def default_figures(altitude_m: float) -> tuple[int, int]:
+    """Expected (ring, square) sizes in pixels for the default pad and camera."""
+    from sitl.marker import expected_sizes_px
+
+    return expected_sizes_px(max(altitude_m, 0.01))
+
+
+class DutLink:
+    """The PC's end of the DUT protocol over ``link`` (bytes) and ``video`` (frames).
+
+    ``figures(altitude_m) -> (ring_px, square_px)`` answers ``f:``; ``timeout_s`` bounds each
+    :meth:`exchange`; ``retry_s`` is how long :meth:`start`/:meth:`stop` wait for an ack before
+    sending the trigger again.
+    """
+
+    def __init__(self, link: ByteLink, video: FrameSink, *,
+                 figures: Callable[[float], tuple[int, int]] = default_figures,
+                 timeout_s: float = 2.0, retry_s: float = 0.2) -> None:
+        if timeout_s <= 0 or retry_s <= 0:
+            raise ValueError(f"timeout_s and retry_s must be > 0, got {timeout_s}, {retry_s}")
+        self._link = link
+        self._video = video
+        self._figures = figures
+        self.timeout_s = timeout_s
+        self.retry_s = retry_s
+        self._decoder = DutLineDecoder()
+        self._next_id = 0
+        self._running = False
+        # Frames sent and not yet asked for, (id, wall time sent): the DUT's next a: is for the
+        # oldest in lockstep (every frame is processed in order), for the newest in real time.
+        self._unasked: collections.deque[tuple[int, float]] = collections.deque()
+        self._cycle: tuple[int, float] | None = None   # the frame the DUT's current a: is for
+        self._velocity: VelocitySetpoint | None = None
+        self.unexpected = 0
+        self.last_message: DutMessage | None = None
+
+    def __enter__(self) -> DutLink:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def bad_messages(self) -> int:
+        """Malformed lines + skipped noise bytes + messages out of place, since the link opened."""
+        return self._decoder.malformed + self._decoder.skipped_bytes + self.unexpected
+
+    @property
+    def running(self) -> bool:
+        return self._running
+
+    def start(self, timeout_s: float = 5.0) -> None:
+        """Send ``T111`` every ``retry_s`` until ``t:1`` comes; DutTimeoutError after ``timeout_s``."""
+        self._trigger(True, timeout_s)
+        self._running = True
+        self._cycle = self._velocity = None
+        self._unasked.clear()
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        """Send ``T000`` every ``retry_s`` until ``t:0`` comes; DutTimeoutError after ``timeout_s``."""
+        self._running = False
+        self._trigger(False, timeout_s)
+
+    def _trigger(self, on: bool, timeout_s: float) -> None:
+        ack = TriggerAck(on)
+        started = time.monotonic()
+        deadline = started + timeout_s
+        sent = 0
+        while True:
+            self._link.write(encode(Trigger(on)))
+            sent += 1
+            retry_at = min(deadline, time.monotonic() + self.retry_s)
+            while (remaining := retry_at - time.monotonic()) > 0:
+                # Replies still in flight from frames already sent are normal here: dropped.
+                if ack in self._read(remaining):
+                    logger.info("DUT acknowledged %s after %d send(s)", "T111" if on else "T000",
+                                sent)
+                    return
+            if time.monotonic() >= deadline:
+                text = "t:1" if on else "t:0"
+                raise DutTimeoutError(
+                    f"DUT did not answer {'T111' if on else 'T000'} with {text} within "
+                    f"{timeout_s:g} s ({sent} tries)", text, time.monotonic() - started)
+
+    def exchange(self, image: np.ndarray, t_s: float, altitude_m: float,
+                 timeout_s: float | None = None) -> DutReply:
+        """Lockstep: send one frame, answer its ``a:``/``f:`` with ``altitude_m``, return its reply.
+
+        The DUT must run in lockstep (every frame processed) and be started. Raises
+        :class:`DutTimeoutError` if the reply does not come within ``timeout_s`` (default
+        ``self.timeout_s``) of wall time: a dead or stuck DUT never hangs the caller.
+        """
+        if not self._running:
+            raise DutLinkError("DUT link is not started (call start() first)")
+        frame_id = self._send_frame(image, t_s, keep_older=True)
+        waited = self.timeout_s if timeout_s is None else timeout_s
+        deadline = time.monotonic() + waited
+        while (remaining := deadline - time.monotonic()) > 0:
+            for reply in self._service(self._read(remaining), altitude_m):
+                if reply.frame_id == frame_id:
+                    return reply
+                self.unexpected += 1
+                logger.warning("dropped a late reply to frame %d", reply.frame_id)
+        last = "nothing" if self.last_message is None else repr(self.last_message)
+        raise DutTimeoutError(
+            f"DUT gave no reply to frame {frame_id} within {waited:g} s (last message: {last})",
+            "reply", waited)
+
+    def push(self, image: np.ndarray, t_s: float, altitude_m: float) -> list[DutReply]:
+        """Real time: send the newest frame, answer pending requests, return replies that arrived."""
+        if not self._running:
+            raise DutLinkError("DUT link is not started (call start() first)")
+        self._send_frame(image, t_s, keep_older=False)
+        return self.poll(altitude_m)
+
+    def poll(self, altitude_m: float, timeout_s: float = 0.0) -> list[DutReply]:
+        """Real time, between frames: answer what the DUT asked, return the replies that arrived."""
+        return self._service(self._read(timeout_s), altitude_m)
+
+    def _send_frame(self, image: np.ndarray, t_s: float, keep_older: bool) -> int:
+        frame = VideoFrame(self._next_id, t_s, image)
+        self._next_id += 1
+        if not keep_older:
+            self._unasked.clear()
+        self._unasked.append((frame.frame_id, time.monotonic()))
+        self._video.send(frame)
+        return frame.frame_id
+
+    def _read(self, timeout_s: float) -> list[DutMessage]:
+        messages = self._decoder.feed(self._link.read(min(max(timeout_s, 0.0), READ_SLICE_S)))
+        if messages:
+            self.last_message = messages[-1]
+        return messages
+
+    def _service(self, messages: list[DutMessage], altitude_m: float) -> list[DutReply]:
+        replies = []
+        for message in messages:
+            reply = self._on_message(message, altitude_m)
+            if reply is not None:
+                replies.append(reply)
+        return replies
+
+    def _on_message(self, message: DutMessage, altitude_m: float) -> DutReply | None:
+        if isinstance(message, NeedAltitude):
+            self._velocity = None
+            self._cycle = self._unasked.popleft() if self._unasked else None
+            if self._cycle is None:
+                self.unexpected += 1  # asked for a frame we never sent
+            self._link.write(encode_altitude(min(max(altitude_m, 0.0), MAX_ALTITUDE_M)))
+        elif isinstance(message, NeedFigures):
+            self._link.write(encode_figures(*self._figures(altitude_m)))
+        elif isinstance(message, VelocitySetpoint) and self._cycle is not None:
+            if self._velocity is not None:
+                self.unexpected += 1  # a v: whose y: never came
+            self._velocity = message
+        elif isinstance(message, YawRateSetpoint) and self._velocity is not None:
+            velocity, self._velocity = self._velocity, None
+            return self._reply(False, velocity.vx_m_s, velocity.vy_m_s, velocity.vz_m_s,
+                               message.yaw_rate_deg_s)
+        elif isinstance(message, Land) and self._cycle is not None:
+            self._running = False
+            return self._reply(True, 0.0, 0.0, 0.0, 0.0)
+        elif message == TriggerAck(True) and self._running:
+            pass  # a late ack to one of start()'s retries
+        else:
+            self.unexpected += 1
+            logger.debug("unexpected %r", message)
+        return None
+
+    def _reply(self, land: bool, vx: float, vy: float, vz: float, rate: float) -> DutReply:
+        assert self._cycle is not None  # setpoints are only accepted inside a cycle
+        frame_id, sent = self._cycle
+        self._cycle = None
+        return DutReply(frame_id, land, vx, vy, vz, rate, time.monotonic() - sent)
+
+    def close(self) -> None:
+        self._link.close()
+        self._video.close()
+
+
+class InProcessTwin:
+    """The twin's firmware behind a byte link and a frame sink, in this process, synchronously.
+
+    Every write and frame runs the firmware at once; its output waits for the next read. A read
+    that finds nothing sleeps for its timeout, as a silent serial port would.
+    """
+
+    def __init__(self, firmware: object) -> None:
+        self.firmware = firmware
+        self._out = bytearray()
+
+    def write(self, data: bytes) -> None:
+        self._out += self.firmware.on_serial(data)
+
+    def send(self, frame: VideoFrame) -> None:
+        self._out += self.firmware.on_frame(frame)
+
+    def read(self, timeout: float) -> bytes:
+        if not self._out:
+            time.sleep(timeout)
+        data, self._out = bytes(self._out), bytearray()
+        return data
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+def open_in_process_twin(mode: FrameMode = FrameMode.EVERY, pipeline: str = "fast",
+                         **link_options: object) -> DutLink:
+    """A DutLink to a fresh twin in this process (``mode`` EVERY for lockstep)."""
+    from zynq.firmware import default_firmware
+
+    twin = InProcessTwin(default_firmware(mode, pipeline))
+    return DutLink(twin, twin, **link_options)
+
+
+def open_serial_dut(url: str, video: FrameSink, baudrate: int = 57600,
+                    **link_options: object) -> DutLink:
+    """A DutLink to a DUT on a serial port (a board, or a twin started by hand), frames to ``video``."""
+    from protocol.serial_link import SerialLink
+
+    return DutLink(SerialLink.open(url, baudrate, timeout=0), video, **link_options)
+
+
+class TwinProcess:
+    """The twin in its own process (``hil-landing dut``) behind a real pty pair and a video socket.
+
+    ``with TwinProcess() as twin: twin.link.start(); twin.link.exchange(...)``. The child is
+    stopped with SIGINT (a clean Ctrl-C), and killed if it does not exit; :meth:`kill` kills it
+    at once (for fault tests).
+    """
+
+    def __init__(self, lockstep: bool = True, pipeline: str = "fast",
+                 startup_timeout_s: float = 20.0, extra_args: tuple[str, ...] = (),
+                 **link_options: object) -> None:
+        self.lockstep = lockstep
+        self.pipeline = pipeline
+        self.startup_timeout_s = startup_timeout_s
+        self.extra_args = extra_args
+        self.link_options = link_options
+        self.process: subprocess.Popen | None = None
+        self._link: DutLink | None = None
+        self._pty = None
+        self._tmp: tempfile.TemporaryDirectory | None = None
+
+    @property
+    def link(self) -> DutLink:
+        if self._link is None:
+            raise DutLinkError("twin process is not open (use it as a context manager)")
+        return self._link
+
+    def __enter__(self) -> TwinProcess:
+        self.open()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def command(self, serial_path: str, socket_path: str) -> list[str]:
+        args = [sys.executable, "-m", "companion.cli", "dut", "--serial", serial_path,
+                "--video", f"unix://{socket_path}", "--pipeline", self.pipeline, *self.extra_args]
+        return args + (["--lockstep"] if self.lockstep else [])
+
+    def open(self) -> None:
+        from protocol.serial_link import PtyPair, SerialLink
+        from zynq.video import UnixFrameSender
+
+        self._tmp = tempfile.TemporaryDirectory(prefix="hil-twin-")
+        socket_path = os.path.join(self._tmp.name, "video.sock")
+        try:
+            self._pty = PtyPair()
+            self.process = subprocess.Popen(self.command(self._pty.dut_path, socket_path),
+                                            stdin=subprocess.DEVNULL)
+            video = UnixFrameSender(socket_path)
+            try:
+                self._connect(video)
+            except BaseException:
+                video.close()
+                raise
+            self._link = DutLink(SerialLink.open(self._pty.pc_path, timeout=0), video,
+                                 **self.link_options)
+        except BaseException:
+            self.close()
+            raise
+        logger.info("twin process %d on %s", self.process.pid, self._pty.dut_path)
+
+    def _connect(self, video: object) -> None:
+        from zynq.video import VideoError
+
+        deadline = time.monotonic() + self.startup_timeout_s
+        while True:
+            try:
+                video.connect(timeout_s=0.2)
+                return
+            except VideoError:
+                if self.process.poll() is not None:
+                    raise DutLinkError(f"twin process exited with code {self.process.returncode}"
+                                       " before it was ready") from None
+                if time.monotonic() >= deadline:
+                    raise DutTimeoutError(f"twin process not ready within "
+                                          f"{self.startup_timeout_s:g} s", "video socket",
+                                          self.startup_timeout_s) from None
+
+    def kill(self) -> None:
+        """Kill the twin at once, as a crash would (the link then times out)."""
+        if self.process is not None and self.process.poll() is None:
+            self.process.kill()
+            self.process.wait()
+
+    def close(self) -> None:
+        if self._link is not None:
+            self._link.close()
+            self._link = None
+        if self.process is not None and self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+            try:
+                self.process.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                logger.warning("twin process %d ignored SIGINT; killing it", self.process.pid)
+                self.kill()
+        if self._pty is not None:
+            self._pty.close()
+            self._pty = None
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
