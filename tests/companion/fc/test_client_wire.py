@@ -1,0 +1,166 @@
+"""The client's MAVLink behaviour on the wire, against a scripted autopilot (see conftest)."""
+
+import math
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from companion.clock import LockstepClock
+from companion.fc import (CommandRejected, CommandTimeout, FlightControllerError,
+                          FlightControllerTimeout, ModeChangeError, NotConnectedError,
+                          open_flight_controller)
+
+ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+
+
+def test_connect_detects_the_autopilot_and_ignores_other_heartbeats(scripted) -> None:
+    fc, peer = scripted(connect=False)
+    gcs = mavlink.MAVLink(peer, 255, 190)  # a ground station on the same link comes first
+    gcs.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    with pytest.raises(NotConnectedError, match="call connect"):
+        fc.arm()
+    fc.connect(timeout_s=3.0)
+    assert fc.autopilot == "px4" and fc.telemetry.mode == "AUTO.LOITER"
+    assert fc.telemetry.armed is False
+
+    copter, _ = scripted(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, custom_mode=4)
+    assert copter.autopilot == "ardupilot" and copter.telemetry.mode == "GUIDED"
+
+
+def test_ardupilot_gets_its_streams_requested(scripted) -> None:
+    _, peer = scripted(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, custom_mode=0)
+    asked = {int(m.param1): m.param2 for _, m in peer.messages("COMMAND_LONG")
+             if m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL}
+    assert asked[mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR] == pytest.approx(1e5)
+    assert asked[mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED] == pytest.approx(1e6 / 30)
+    _, px4_peer = scripted()
+    assert not px4_peer.messages("COMMAND_LONG")  # PX4 streams from boot
+
+
+def test_connection_timeout_names_the_url_and_what_was_heard() -> None:
+    clock = LockstepClock(lambda dt: None, tick_s=0.05)
+    with open_flight_controller("udpin://127.0.0.1:0", clock) as fc:
+        with pytest.raises(FlightControllerTimeout) as info:
+            fc.connect(timeout_s=1.0)
+        message = str(info.value)
+        assert isinstance(info.value, TimeoutError)
+        assert f"udpin://127.0.0.1:{fc.local_port}" in message and "nothing received" in message
+        assert clock.now() == pytest.approx(1.0, abs=0.1)
+
+
+def test_rejected_command_carries_command_and_result_names(scripted) -> None:
+    fc, peer = scripted()
+    peer.results[ARM] = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    with pytest.raises(CommandRejected) as info:
+        fc.arm()
+    error = info.value
+    assert (error.command, error.result, error.command_id) == (
+        "COMPONENT_ARM_DISARM", "TEMPORARILY_REJECTED", ARM)
+    assert "COMPONENT_ARM_DISARM refused" in str(error) and "TEMPORARILY_REJECTED" in str(error)
+    assert fc.telemetry.armed is False
+
+
+def test_ack_matching_ignores_foreign_acks_and_commands(scripted) -> None:
+    fc, peer = scripted()
+
+    def noise(msg) -> None:
+        peer.mav.command_ack_send(ARM, mavlink.MAV_RESULT_DENIED, 0, 0, 42, 1)  # another GCS's
+        peer.mav.command_ack_send(mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_RESULT_FAILED, 0, 0, 0, 0)
+        # PX4's gimbal commands at landing, addressed to component 0
+        peer.mav.command_long_send(1, 0, 1000, 0, 0, 0, 0, 0, 0, 0, 0)
+        peer.mav.command_ack_send(ARM, mavlink.MAV_RESULT_IN_PROGRESS, 50, 0, 245, 191)
+
+    peer.before_ack = noise
+    fc.arm()
+    assert fc.telemetry.armed is True
+
+
+def test_no_ack_retries_with_rising_confirmation_then_times_out(scripted) -> None:
+    fc, peer = scripted(ack_timeout_s=0.5, command_retries=2)
+    peer.results[ARM] = None
+    with pytest.raises(CommandTimeout, match="COMPONENT_ARM_DISARM: no COMMAND_ACK after 3"):
+        fc.arm()
+    sent = [m.confirmation for _, m in peer.messages("COMMAND_LONG") if m.command == ARM]
+    assert sent == [0, 1, 2]
+
+
+def test_mode_change_accepted_but_not_shown_raises_with_both_modes(scripted) -> None:
+    fc, peer = scripted(mode_timeout_s=2.5)
+    peer.armed = True
+    peer.switch_modes = False  # PX4 airborne without a stream: ACCEPTED, mode stays
+    with pytest.raises(ModeChangeError) as info:
+        fc.start_offboard()
+    error = info.value
+    assert (error.requested_mode, error.observed_mode, error.result) == (
+        "OFFBOARD", "AUTO.LOITER", "ACCEPTED")
+    with pytest.raises(FlightControllerError, match="start_offboard"):
+        fc.send_velocity_body(1, 0, 0, 0)  # the failed start left no stream behind
+
+
+def test_refused_mode_change_carries_the_result(scripted) -> None:
+    fc, peer = scripted(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, custom_mode=0)
+    peer.results[mavlink.MAV_CMD_DO_SET_MODE] = mavlink.MAV_RESULT_DENIED
+    with pytest.raises(ModeChangeError) as info:
+        fc.land()
+    assert (info.value.requested_mode, info.value.observed_mode, info.value.result) == (
+        "LAND", "STABILIZE", "DENIED")
+
+
+@pytest.mark.parametrize("autopilot, mode, frame", [
+    (mavlink.MAV_AUTOPILOT_PX4, (3 << 16), mavlink.MAV_FRAME_BODY_NED),
+    (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 5, mavlink.MAV_FRAME_BODY_OFFSET_NED),
+])
+def test_offboard_streams_before_the_switch_and_fails_closed(scripted, autopilot, mode,
+                                                             frame) -> None:
+    fc, peer = scripted(autopilot=autopilot, custom_mode=mode, setpoint_timeout_s=0.5)
+    peer.armed = True
+    peer.received.clear()
+    fc.start_offboard()
+    setpoints = peer.messages("SET_POSITION_TARGET_LOCAL_NED")
+    (switch_t, switch), = [(t, m) for t, m in peer.messages("COMMAND_LONG")
+                           if m.command == mavlink.MAV_CMD_DO_SET_MODE]
+    before = [t for t, _ in setpoints if t < switch_t]
+    assert before[-1] - before[0] >= 0.9 and len(before) / (before[-1] - before[0]) > 2
+    assert switch.param1 == mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
+        mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+    assert fc.telemetry.mode == ("OFFBOARD" if autopilot == mavlink.MAV_AUTOPILOT_PX4 else "GUIDED")
+
+    peer.received.clear()
+    fc.send_velocity_body(1.5, -0.5, 0.25, 0.3)
+    t0 = fc.clock.now()
+    while fc.clock.now() - t0 < 1.0:  # the session's loop: poll between DUT updates
+        fc.clock.sleep(0.01)
+        fc.poll()
+    stream = [m for _, m in peer.messages("SET_POSITION_TARGET_LOCAL_NED")]
+    assert {m.coordinate_frame for m in stream} == {frame}
+    assert all(m.type_mask & mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE
+               and not m.type_mask & mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+               and m.type_mask & mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE for m in stream)
+    assert 18 <= len(stream) <= 23  # 20 Hz steady
+    fresh = [(m.vx, m.vy, m.vz, m.yaw_rate) for m in stream[:8]]
+    assert all(v == pytest.approx((1.5, -0.5, 0.25, 0.3)) for v in fresh)
+    assert (stream[-1].vx, stream[-1].vy, stream[-1].vz, stream[-1].yaw_rate) == (0, 0, 0, 0)
+
+
+def test_companion_heartbeat_and_bad_arguments(scripted) -> None:
+    fc, peer = scripted()
+    t0 = fc.clock.now()
+    while fc.clock.now() - t0 < 3.0:
+        fc.clock.sleep(0.05)
+        fc.poll()
+    beats = [m for _, m in peer.messages("HEARTBEAT")]
+    assert 2 <= len(beats) <= 5 and beats[0].type == mavlink.MAV_TYPE_ONBOARD_CONTROLLER
+    with pytest.raises(ValueError, match="altitude_m"):
+        fc.takeoff(-1.0)
+    with pytest.raises(ValueError, match="yaw_rad"):
+        fc.fly_to(0, 0, 5, math.nan)
+    with pytest.raises(FlightControllerError, match="arm"):
+        fc.takeoff(3.0)  # disarmed
+    with pytest.raises(ValueError, match="fail_safe_action"):
+        open_flight_controller("udpin://127.0.0.1:0", fc.clock, fail_safe_action="explode")
+    with pytest.raises(ValueError, match="unknown flight-controller backend"):
+        open_flight_controller("udpin://127.0.0.1:0", fc.clock, backend="mavros")
+    fc.close()
+    with pytest.raises(NotConnectedError, match="closed"):
+        fc.poll()
+    fc.fail_safe()  # never raises, even closed
