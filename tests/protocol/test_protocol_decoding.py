@@ -132,6 +132,13 @@ def test_noise_before_a_message_on_its_line_is_skipped() -> None:
     assert counters(decoder) == (2, 3 + 4 + 1, 1)
 
 
+def test_the_last_message_start_of_a_line_wins() -> None:
+    # A line broken mid-message, then the next one: only the one the newline ends is decoded.
+    decoder = DutLineDecoder()
+    assert decoder.feed(b"v:1.0,2l:\nt:y:-3.5\n") == [Land(), YawRateSetpoint(-3.5)]
+    assert counters(decoder) == (2, 7 + 2, 0)
+
+
 def test_lines_without_a_message_start_are_noise() -> None:
     decoder = DutLineDecoder()
     assert decoder.feed(b"\n\r\nhello\nx:3\nV:1,2,3\n") == []
