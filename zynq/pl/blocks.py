@@ -15,32 +15,51 @@ def block_thresholds(block_min: np.ndarray, block_max: np.ndarray,
                      params: PipelineParams) -> np.ndarray:
     """One uint8 threshold per block from its blurred min and max.
 
-    A block with contrast (max - min >= min_contrast) takes the mid-range ``(min + max) >> 1``.
-    A low-contrast block inherits, pass by pass, the floor mean of its 8-neighbours that already
-    have a threshold, for up to ``fill_passes`` passes; what is still unset is background (0).
+    A block with contrast (``max - min >= min_contrast``) takes the mid-range
+    ``(min + max) >> 1``. A low-contrast block is decided pass by pass from the blocks around it
+    that already hold a threshold (``t`` = floor mean of their thresholds, ``d`` = of their dark
+    levels): if it is no darker than ``t`` (``min >= t``) or as dark as their dark side
+    (``max < d + min_contrast``, the inside of a large figure) it inherits ``t`` and becomes a
+    source for the next pass; otherwise (darker ground under uneven light) it is background.
+    Blocks still undecided after ``fill_passes`` passes are background too. Background = 0:
+    no pixel is below it, nor below any blend of zeros.
     """
     lo = block_min.astype(np.int32)
     hi = block_max.astype(np.int32)
-    thr = np.where(hi - lo >= params.min_contrast, (lo + hi) >> 1, 0)
-    known = hi - lo >= params.min_contrast
-    rows, cols = thr.shape
+    source = hi - lo >= params.min_contrast
+    thr = np.where(source, (lo + hi) >> 1, 0)
+    dark = np.where(source, lo, 0)
+    decided = source.copy()
     for _ in range(params.fill_passes):
-        if known.all() or not known.any():
+        if decided.all() or not source.any():
             break
-        padded_thr = np.pad(np.where(known, thr, 0), 1)
-        padded_known = np.pad(known.astype(np.int32), 1)
-        total = np.zeros_like(thr)
-        count = np.zeros_like(thr)
-        for dy in (0, 1, 2):
-            for dx in (0, 1, 2):
-                if dy == 1 and dx == 1:
-                    continue
-                total += padded_thr[dy:dy + rows, dx:dx + cols]
-                count += padded_known[dy:dy + rows, dx:dx + cols]
-        fill = ~known & (count > 0)
-        thr = np.where(fill, total // np.maximum(count, 1), thr)
-        known = known | fill
-    return thr.astype(np.uint8)
+        total_thr, count = _neighbour_sums(np.where(source, thr, 0), source)
+        total_dark, _ = _neighbour_sums(np.where(source, dark, 0), source)
+        reach = ~decided & (count > 0)
+        inherited = total_thr // np.maximum(count, 1)
+        dark_side = total_dark // np.maximum(count, 1)
+        inherit = reach & ((lo >= inherited) | (hi < dark_side + params.min_contrast))
+        thr = np.where(inherit, inherited, thr)
+        dark = np.where(inherit, dark_side, dark)
+        source |= inherit
+        decided |= reach
+    return np.where(source, thr, 0).astype(np.uint8)
+
+
+def _neighbour_sums(values: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sum of ``values`` and count of ``mask`` over each block's 8 neighbours."""
+    rows, cols = values.shape
+    padded = np.pad(values, 1)
+    padded_mask = np.pad(mask.astype(np.int32), 1)
+    total = np.zeros_like(values)
+    count = np.zeros_like(values)
+    for dy in (0, 1, 2):
+        for dx in (0, 1, 2):
+            if dy == 1 and dx == 1:
+                continue
+            total += padded[dy:dy + rows, dx:dx + cols]
+            count += padded_mask[dy:dy + rows, dx:dx + cols]
+    return total, count
 
 
 def interpolation_taps(length: int, block_px: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from zynq.pl.blocks import block_thresholds
-from zynq.pl.objects import canonical_table
+from zynq.pl.objects import COLUMNS, canonical_table
 from zynq.pl.params import PipelineParams
 from zynq.pl.pipeline import PLResult, check_frame
 
@@ -26,7 +26,7 @@ class FastPipeline:
         self.params = params or PipelineParams()
 
     def binarise(self, frame: np.ndarray) -> np.ndarray:
-        """The 0/255 binary image (255 = dark object pixel)."""
+        """The 0/1 binary image (1 = dark object pixel)."""
         check_frame(frame)
         height, width = frame.shape[:2]
         rows, cols = self.params.grid_shape(height, width)
@@ -38,30 +38,32 @@ class FastPipeline:
         block_max = np.maximum.reduce(strips, axis=1).reshape(rows, cols, block).max(axis=2)
         grid = block_thresholds(block_min, block_max, self.params)
         threshold = cv2.resize(grid, (width, height), interpolation=cv2.INTER_LINEAR_EXACT)
-        return cv2.compare(blurred, threshold, cv2.CMP_LT)
+        binary = cv2.compare(blurred, threshold, cv2.CMP_LT)
+        return np.right_shift(binary, 7, out=binary)
 
     def run(self, frame: np.ndarray) -> PLResult:
-        mask = self.binarise(frame)
-        table = _label(mask)
-        return PLResult(binary=(mask >> 7).view(np.uint8), table=table)
+        binary = self.binarise(frame)
+        return PLResult(binary=binary, table=label(binary))
 
 
-def _label(mask: np.ndarray) -> np.ndarray:
-    """Object table of a 0/255 mask (GRANA with 16-bit labels: the fastest here; 32-bit if the
-    frame has more objects than 16 bits can number)."""
-    try:
-        count, _, stats, centroids = cv2.connectedComponentsWithStatsWithAlgorithm(
-            mask, 8, cv2.CV_16U, cv2.CCL_GRANA)
-    except cv2.error:
-        count, _, stats, centroids = cv2.connectedComponentsWithStatsWithAlgorithm(
-            mask, 8, cv2.CV_32S, cv2.CCL_GRANA)
+def label(binary: np.ndarray) -> np.ndarray:
+    """Object table of a binary image, labelled with OpenCV's GRANA (8-connected).
+
+    Only the bounding box of the object pixels is labelled: OpenCV's cost is per pixel even on
+    background (about 1.3 ms for an empty 720p frame), and the pad rarely fills the frame.
+    """
+    left0, top0, width, height = cv2.boundingRect(binary)
+    if width == 0:
+        return np.zeros((0, len(COLUMNS)), dtype=np.int64)
+    count, _, stats, centroids = cv2.connectedComponentsWithStatsWithAlgorithm(
+        binary[top0:top0 + height, left0:left0 + width], 8, cv2.CV_32S, cv2.CCL_GRANA)
     stats = stats[1:count].astype(np.int64)
     area = stats[:, cv2.CC_STAT_AREA]
-    left = stats[:, cv2.CC_STAT_LEFT]
-    top = stats[:, cv2.CC_STAT_TOP]
+    left = stats[:, cv2.CC_STAT_LEFT] + left0
+    top = stats[:, cv2.CC_STAT_TOP] + top0
     # OpenCV divides exact integer sums by the area in double, so the product rounds back.
     sums = np.rint(centroids[1:count] * area[:, None]).astype(np.int64)
-    table = np.column_stack((area, sums[:, 0], sums[:, 1], left, top,
+    table = np.column_stack((area, sums[:, 0] + left0 * area, sums[:, 1] + top0 * area, left, top,
                              left + stats[:, cv2.CC_STAT_WIDTH] - 1,
                              top + stats[:, cv2.CC_STAT_HEIGHT] - 1))
     return canonical_table(table)

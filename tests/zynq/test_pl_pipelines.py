@@ -1,0 +1,96 @@
+"""Fast path == reference model, and what the adaptive threshold does with light and contrast."""
+
+import numpy as np
+import pytest
+
+from tests.zynq.synthetic import lit_frame
+from zynq.pl import FastPipeline, PipelineParams, ReferencePipeline
+from zynq.pl.blocks import block_thresholds
+from zynq.pl.objects import AREA
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("gradient", [0.0, 0.6])
+def test_fast_equals_reference_on_synthetic_frames(seed, gradient) -> None:
+    frame = lit_frame(np.random.default_rng(seed), gradient=gradient, noise=2.0 + 3 * seed)
+    fast, ref = FastPipeline().run(frame), ReferencePipeline().run(frame)
+    assert np.array_equal(fast.binary, ref.binary)
+    assert np.array_equal(fast.table, ref.table)
+    assert len(ref.table) >= 3
+
+
+def test_fast_equals_reference_on_grey_frames_and_other_parameters() -> None:
+    frame = lit_frame(np.random.default_rng(11), gradient=0.3)[:, :, 1].copy()
+    params = PipelineParams(block_px=16, min_contrast=10, fill_passes=1)
+    fast, ref = FastPipeline(params).run(frame), ReferencePipeline(params).run(frame)
+    assert np.array_equal(fast.binary, ref.binary)
+    assert np.array_equal(fast.table, ref.table)
+
+
+def test_reference_exposes_consistent_stages() -> None:
+    ref = ReferencePipeline().run(lit_frame(np.random.default_rng(2)))
+    assert ref.grey.shape == ref.blurred.shape == ref.threshold.shape == ref.binary.shape
+    assert ref.block_threshold.shape == ref.block_min.shape == (6, 8)
+    assert np.array_equal(ref.binary, (ref.blurred < ref.threshold).astype(np.uint8))
+    assert np.all(ref.block_min <= ref.block_max)
+    assert ref.table[:, AREA].sum() == ref.binary.sum()
+
+
+def test_uniform_and_noisy_frames_have_no_objects() -> None:
+    rng = np.random.default_rng(5)
+    flat = np.clip(rng.normal(128, 3, (240, 320, 3)), 0, 255).astype(np.uint8)
+    for pipeline in (FastPipeline(), ReferencePipeline()):
+        result = pipeline.run(flat)
+        assert result.binary.sum() == 0 and len(result.table) == 0
+
+
+def test_dark_figures_are_found_across_a_strong_lighting_gradient() -> None:
+    even = FastPipeline().run(lit_frame(np.random.default_rng(9), noise=2.0)).table
+    uneven = FastPipeline().run(lit_frame(np.random.default_rng(9), gradient=0.7,
+                                          noise=2.0)).table
+    # The same figures, and no dark-side ground turned into an object.
+    assert len(uneven) == len(even) >= 3
+    assert np.allclose(uneven[:, AREA], even[:, AREA], rtol=0.1)
+
+
+def test_low_contrast_blocks_inherit_then_fall_back_to_background() -> None:
+    lo = np.full((5, 7), 100, np.uint8)
+    hi = lo + 10
+    lo[2, 1] = 60   # one block with contrast: threshold 85, dark side 60
+    params = PipelineParams(min_contrast=24, fill_passes=2)
+    thr = block_thresholds(lo, hi, params)
+    assert thr[2, 1] == 85
+    assert thr[1, 0] == thr[3, 2] == 85        # lighter blocks one block away inherit
+    assert thr[0, 3] == thr[4, 3] == 85        # and two blocks away
+    assert thr[2, 4] == 0 and thr[0, 6] == 0    # further: background
+    assert np.all(block_thresholds(hi - 5, hi, params) == 0)  # no contrast anywhere
+
+
+def test_dark_interior_inherits_but_darker_ground_is_background() -> None:
+    lo = np.array([[20, 20, 20, 70]], np.uint8)
+    hi = np.array([[150, 30, 150, 80]], np.uint8)
+    # Block 1 is uniform and as dark as its neighbours' dark side: the inside of a figure.
+    thr = block_thresholds(lo, hi, PipelineParams(min_contrast=24, fill_passes=3))
+    assert thr[0, 1] == 85
+    lo2 = np.array([[20, 50, 20]], np.uint8)
+    hi2 = np.array([[150, 60, 150]], np.uint8)
+    # Uniform ground at 50-60, darker than the threshold 85 but far from the dark side 20.
+    assert block_thresholds(lo2, hi2, PipelineParams(min_contrast=24))[0, 1] == 0
+
+
+@pytest.mark.parametrize("frame, message", [
+    (np.zeros((240, 320), np.float32), "uint8"),
+    (np.zeros((240, 320, 4), np.uint8), "shape"),
+    (np.zeros((250, 320), np.uint8), "blocks"),
+])
+def test_bad_frames_are_rejected_with_a_clear_error(frame, message) -> None:
+    for pipeline in (FastPipeline(), ReferencePipeline()):
+        with pytest.raises(ValueError, match=message):
+            pipeline.run(frame)
+
+
+def test_bad_parameters_are_rejected() -> None:
+    with pytest.raises(ValueError, match="block_px"):
+        PipelineParams(block_px=1)
+    with pytest.raises(ValueError, match="min_contrast"):
+        PipelineParams(min_contrast=0)
