@@ -1,0 +1,51 @@
+"""Seeded random processes: wind gusts and the estimator's position drift.
+
+Both are first-order Gauss-Markov processes per axis (exponentially correlated noise with a
+given standard deviation and time constant). Normal samples are drawn from the passed-in
+``numpy.random.Generator`` in batches, because one draw per physics step costs more than the
+rest of the step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+_BATCH = 3 * 512
+
+
+class GaussMarkov3:
+    """Three independent Gauss-Markov processes, stepped at a fixed ``dt_s``."""
+
+    __slots__ = ("value", "_a", "_b", "_rng", "_normals", "_index", "_active")
+
+    def __init__(self, sigma: float, time_constant_s: float, dt_s: float,
+                 rng: np.random.Generator) -> None:
+        if sigma < 0 or time_constant_s <= 0 or dt_s <= 0:
+            raise ValueError("sigma must be >= 0, time constant and dt > 0")
+        self._a = math.exp(-dt_s / time_constant_s)
+        # Stationary variance sigma^2 requires this innovation scale.
+        self._b = sigma * math.sqrt(1.0 - self._a * self._a)
+        self._rng = rng
+        self._active = sigma > 0
+        self._normals: list[float] = []
+        self._index = 0
+        self.value = [0.0, 0.0, 0.0]
+
+    def reset(self) -> None:
+        self.value = [0.0, 0.0, 0.0]
+
+    def step(self) -> list[float]:
+        if not self._active:
+            return self.value
+        i = self._index
+        if i + 3 > len(self._normals):
+            self._normals = self._rng.standard_normal(_BATCH).tolist()
+            i = 0
+        n = self._normals
+        a, b = self._a, self._b
+        v = self.value
+        self.value = [a * v[0] + b * n[i], a * v[1] + b * n[i + 1], a * v[2] + b * n[i + 2]]
+        self._index = i + 3
+        return self.value

@@ -1,0 +1,119 @@
+"""Parameters of the built-in vehicle: airframe, PX4-like controller limits and gains, failsafes.
+
+One frozen dataclass, units in the names. Limits carry the PX4 parameter they mirror (v1.16
+defaults) so a reader can compare with a real vehicle; ArduPilot-only figures are marked too.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+GRAVITY_MPS2 = 9.80665
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleParams:
+    # --- airframe (a 450-class quadrotor, X layout) ---
+    mass_kg: float = 1.5
+    inertia_xx_kgm2: float = 0.029
+    inertia_yy_kgm2: float = 0.029
+    inertia_zz_kgm2: float = 0.055
+    arm_length_m: float = 0.225
+    thrust_to_weight: float = 2.0          # all four motors at full thrust / weight
+    motor_time_constant_s: float = 0.03    # first-order motor (thrust) lag
+    yaw_moment_per_thrust_m: float = 0.016  # reaction torque per newton of thrust
+    drag_linear_ns_per_m: float = 0.15     # airframe drag, linear part, N per m/s airspeed
+    drag_quadratic_ns2_per_m2: float = 0.02
+    angular_damping_nms: float = 0.002
+
+    # --- environment (seeded) ---
+    wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)  # steady wind
+    gust_sigma_mps: float = 0.0            # gust standard deviation per axis
+    gust_time_constant_s: float = 2.0
+    # Estimator drift: telemetry and position hold use an estimate whose horizontal velocity
+    # error wanders (a seeded Gauss-Markov process), so the vehicle drifts under zero-velocity
+    # commands like PX4 (DESIGN: 0.5-1.5 m over seconds); landings must close the loop on the
+    # camera. The position error it integrates leaks away over position_drift_leak_s.
+    velocity_drift_sigma_mps: float = 0.1
+    velocity_drift_time_constant_s: float = 5.0
+    position_drift_leak_s: float = 30.0
+
+    # --- simulation ---
+    physics_rate_hz: float = 200.0
+
+    # --- PX4 multicopter position control (mc_pos_control) ---
+    xy_pos_gain: float = 0.95              # MPC_XY_P
+    z_pos_gain: float = 1.0                # MPC_Z_P
+    xy_vel_gain: float = 1.8               # MPC_XY_VEL_P_ACC
+    xy_vel_integral: float = 0.4           # MPC_XY_VEL_I_ACC
+    z_vel_gain: float = 4.0                # MPC_Z_VEL_P_ACC
+    z_vel_integral: float = 2.0            # MPC_Z_VEL_I_ACC
+    xy_vel_max_mps: float = 12.0           # MPC_XY_VEL_MAX
+    z_vel_max_up_mps: float = 3.0          # MPC_Z_VEL_MAX_UP
+    z_vel_max_down_mps: float = 1.5        # MPC_Z_VEL_MAX_DN
+    tilt_max_rad: float = math.radians(45.0)  # MPC_TILTMAX_AIR
+    thrust_min_fraction: float = 0.12      # MPC_THR_MIN
+    takeoff_speed_mps: float = 1.5         # MPC_TKO_SPEED
+    takeoff_altitude_m: float = 2.5        # MIS_TAKEOFF_ALT
+    land_speed_mps: float = 0.7            # MPC_LAND_SPEED
+    land_alt1_m: float = 10.0              # MPC_LAND_ALT1: above it descend at MPC_Z_VEL_MAX_DN
+    land_alt2_m: float = 5.0               # MPC_LAND_ALT2: below it descend at MPC_LAND_SPEED
+    yaw_rate_auto_max_rad_s: float = math.radians(45.0)  # MPC_YAWRAUTO_MAX
+
+    # --- PX4 attitude and rate control (mc_att_control, mc_rate_control) ---
+    roll_pitch_att_gain: float = 6.5       # MC_ROLL_P, MC_PITCH_P
+    yaw_att_gain: float = 2.8              # MC_YAW_P
+    roll_pitch_rate_max_rad_s: float = math.radians(220.0)  # MC_ROLLRATE_MAX, MC_PITCHRATE_MAX
+    yaw_rate_max_rad_s: float = math.radians(200.0)          # MC_YAWRATE_MAX
+    roll_pitch_rate_gain: float = 18.0     # rad/s^2 per rad/s of rate error
+    yaw_rate_gain: float = 8.0
+
+    # --- commander, land detector, failsafes ---
+    arm_ready_after_s: float = 4.0         # PX4 SITL: ready to arm ~4 s after boot
+    offboard_stream_max_age_s: float = 0.5  # entering OFFBOARD needs setpoints at > 2 Hz
+    offboard_loss_timeout_s: float = 1.0   # COM_OF_LOSS_T: loss detected, vehicle brakes and holds
+    offboard_loss_action_delay_s: float = 1.0  # then POSCTL hover (DESIGN: ~2 s after last setpoint)
+    offboard_loss_land_after_s: float = 5.0    # then, with no new command, AUTO.LAND (ours; inf = never)
+    land_detect_time_s: float = 1.0        # ground contact this long with low thrust -> landed
+    disarm_after_land_s: float = 2.0       # COM_DISARM_LAND
+    disarm_preflight_s: float = 10.0       # COM_DISARM_PRFLT: armed but never took off
+    home_lat_deg: float = 47.397742        # PX4 SITL default home
+    home_lon_deg: float = 8.545594
+    home_alt_amsl_m: float = 488.0
+
+    # --- ArduPilot personality ---
+    ardupilot_arm_ready_after_s: float = 40.0   # GPS fix + EKF (DESIGN)
+    ardupilot_ekf_origin_after_s: float = 20.0  # LOCAL_POSITION_NED only after this
+    ardupilot_guided_timeout_s: float = 3.0     # GUID_TIMEOUT
+    ardupilot_land_speed_mps: float = 0.5       # LAND_SPEED 50 cm/s
+    ardupilot_land_alt_low_m: float = 10.0      # LAND_ALT_LOW: above it descend faster
+    ardupilot_descent_max_mps: float = 1.5      # WPNAV_SPEED_DN
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "wind_ned_mps":
+                if len(value) != 3 or not all(math.isfinite(v) for v in value):
+                    raise ValueError(f"wind_ned_mps must be 3 finite numbers, got {value!r}")
+                continue
+            if f.name.startswith("home_") or f.name == "offboard_loss_land_after_s":
+                if math.isnan(value):
+                    raise ValueError(f"{f.name} must be a number, got {value}")
+                continue
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"{f.name} must be finite and >= 0, got {value}")
+        for name in ("mass_kg", "inertia_xx_kgm2", "inertia_yy_kgm2", "inertia_zz_kgm2",
+                     "arm_length_m", "motor_time_constant_s", "physics_rate_hz",
+                     "gust_time_constant_s", "velocity_drift_time_constant_s",
+                     "position_drift_leak_s"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.thrust_to_weight <= 1.0:
+            raise ValueError(f"thrust_to_weight must be > 1 to hover, got {self.thrust_to_weight}")
+        if not 0 < self.tilt_max_rad < math.pi / 2:
+            raise ValueError(f"tilt_max_rad must be in (0, pi/2), got {self.tilt_max_rad}")
+
+    @property
+    def max_motor_thrust_n(self) -> float:
+        return self.thrust_to_weight * self.mass_kg * GRAVITY_MPS2 / 4.0

@@ -1,0 +1,260 @@
+"""SimulatedVehicle: the facade over dynamics, control, commander and the MAVLink endpoint.
+
+Frames: the true pose is in the world frame (NED, home at the origin unless ``home`` says
+otherwise). The autopilot's local frame (LOCAL_POSITION_NED, setpoints) has its origin at the
+home, as PX4's EKF origin is where it booted; its position estimate drifts (see params).
+
+Time: ``advance(dt)`` is the lockstep hook: it drains inbound MAVLink, steps the physics at
+``physics_rate_hz`` (leftover fractions carry to the next call), and sends the telemetry due
+after each step. Same seed and same inbound traffic, same flight. ``run_realtime`` paces the
+same loop by the wall clock (times ``speed_factor``).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Mapping
+from types import TracebackType
+
+import numpy as np
+
+from sitl.pose import Pose
+from sitl.vehicle.commander import Commander
+from sitl.vehicle.control import Controller
+from sitl.vehicle.disturbance import GaussMarkov3
+from sitl.vehicle.dynamics import Multirotor, euler_from_quaternion
+from sitl.vehicle.errors import VehicleConfigError, VehicleStateError
+from sitl.vehicle.params import VehicleParams
+from sitl.vehicle.personality import personality_named
+from sitl.vehicle.range_sensor import measure_range_m
+from sitl.vehicle.transport import UdpLink, parse_link_url
+
+logger = logging.getLogger(__name__)
+
+_IDLE_FRACTION = 0.05       # motor thrust (of max) when armed on the ground: spinning, not lifting
+_CLIMB_INTENT_MPS = 0.3     # a landed vehicle leaves idle when asked to climb faster than this
+_MAX_REALTIME_LAG_S = 0.5   # real-time loop: drop simulated time rather than burst to catch up
+
+
+class SimulatedVehicle:
+    """A multirotor that flies like PX4 (or ArduCopter) and speaks MAVLink 2 about it."""
+
+    def __init__(self, params: VehicleParams | None = None, *, autopilot: str = "px4",
+                 mavlink_url: str | None = "udpout:127.0.0.1:14540", seed: int = 0,
+                 home: Pose | None = None,
+                 stream_rates_hz: Mapping[str, float] | None = None) -> None:
+        self.params = params or VehicleParams()
+        self.personality = personality_named(autopilot)
+        self._link_address = parse_link_url(mavlink_url) if mavlink_url is not None else None
+        self._stream_rates = dict(stream_rates_hz or {})
+        self._seed = int(seed)
+        self._h = 1.0 / self.params.physics_rate_hz
+        self._alpha = 1.0 - math.exp(-self._h / self.params.motor_time_constant_s)
+        self._body = Multirotor(self.params)
+        self._controller = Controller(self.params)
+        self.commander = Commander(self.params, self.personality)
+        self._endpoint = None
+        self._link: UdpLink | None = None
+        self._trial = 0
+        self.reset(home)
+
+    # ------------------------------------------------------------------ lifecycle
+    def open(self) -> "SimulatedVehicle":
+        """Open the MAVLink link (if any). Idempotent."""
+        if self._link_address is not None and self._endpoint is None:
+            from sitl.vehicle.endpoint import MavlinkEndpoint  # pymavlink only when used
+
+            self._link = UdpLink(self._link_address)
+            self._endpoint = MavlinkEndpoint(self, self._link, self._stream_rates)
+            logger.info("MAVLink %s (local %s:%d), autopilot %s", self._link_address,
+                        *self._link.local_address, self.personality.name)
+        return self
+
+    def close(self) -> None:
+        if self._link is not None:
+            self._link.close()
+        self._link = None
+        self._endpoint = None
+
+    def __enter__(self) -> "SimulatedVehicle":
+        return self.open()
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    def reset(self, home: Pose | None = None) -> None:
+        """Disarmed on the ground at ``home`` (default: the world origin facing north), boot state.
+
+        Each reset starts a new trial with its own random streams derived from the seed, so
+        trial k replays identically whatever came before it.
+        """
+        home = home or Pose()
+        if not all(math.isfinite(v) for v in (home.north_m, home.east_m, home.yaw_rad)):
+            raise VehicleConfigError(f"home must be finite, got {home}")
+        self._home = (home.north_m, home.east_m, 0.0)
+        rng = np.random.default_rng([self._seed, self._trial])
+        self._trial += 1
+        par = self.params
+        self._gust = GaussMarkov3(par.gust_sigma_mps, par.gust_time_constant_s, self._h, rng)
+        self._vel_drift = GaussMarkov3(par.velocity_drift_sigma_mps,
+                                       par.velocity_drift_time_constant_s, self._h, rng)
+        self._pos_drift = [0.0, 0.0, 0.0]
+        self._body.reset(home.north_m, home.east_m, home.yaw_rad)
+        self._controller.reset(home.yaw_rad)
+        self.commander.reset()
+        self._steps = 0
+        self._requested_s = 0.0
+        self._est_pos = [0.0, 0.0, 0.0]
+        self._est_vel = [0.0, 0.0, 0.0]
+        if self._endpoint is not None:
+            self._endpoint.reset_streams()
+
+    # ------------------------------------------------------------------ state
+    @property
+    def time_s(self) -> float:
+        return self._steps * self._h
+
+    @property
+    def pose(self) -> Pose:
+        """True pose in the world frame."""
+        p = self._body.p
+        roll, pitch, yaw = self.attitude_euler
+        return Pose(p[0], p[1], p[2], roll, pitch, yaw)
+
+    @property
+    def velocity_ned(self) -> tuple[float, float, float]:
+        v = self._body.v
+        return (v[0], v[1], v[2])
+
+    @property
+    def attitude_euler(self) -> tuple[float, float, float]:
+        return euler_from_quaternion(*self._body.q)
+
+    @property
+    def attitude_quaternion(self) -> tuple[float, float, float, float]:
+        q = self._body.q
+        return (q[0], q[1], q[2], q[3])
+
+    @property
+    def body_rates(self) -> tuple[float, float, float]:
+        w = self._body.w
+        return (w[0], w[1], w[2])
+
+    @property
+    def estimated_position_ned(self) -> list[float]:
+        """The autopilot's position estimate in its local frame (origin at home), drifting."""
+        return list(self._est_pos)
+
+    @property
+    def estimated_velocity_ned(self) -> list[float]:
+        return list(self._est_vel)
+
+    @property
+    def armed(self) -> bool:
+        return self.commander.armed
+
+    @property
+    def landed(self) -> bool:
+        return self.commander.landed
+
+    @property
+    def on_ground(self) -> bool:
+        return self._body.on_ground
+
+    @property
+    def mode(self) -> str:
+        """Readable mode name: PX4's ("POSCTL", "AUTO.LOITER", "OFFBOARD", ...) or ArduCopter's."""
+        return self.commander.mode
+
+    @property
+    def touchdown_speed_mps(self) -> float:
+        """Vertical speed at the last ground contact."""
+        return self._body.touchdown_speed_mps
+
+    @property
+    def mavlink_stats(self) -> dict[str, int]:
+        """Inbound/outbound message counters (malformed, unknown, ignored, ...)."""
+        return dict(self._endpoint.stats) if self._endpoint is not None else {}
+
+    @property
+    def mavlink_local_address(self) -> tuple[str, int] | None:
+        return self._link.local_address if self._link is not None else None
+
+    def range_m(self) -> float | None:
+        """What the downward rangefinder reads now (metres; None out of range)."""
+        return measure_range_m(self.pose)
+
+    # ------------------------------------------------------------------ time
+    def advance(self, dt_s: float) -> None:
+        """Let ``dt_s`` of simulated time pass: inbound MAVLink, physics, due telemetry."""
+        if not (math.isfinite(dt_s) and dt_s >= 0):
+            raise ValueError(f"dt_s must be finite and >= 0, got {dt_s}")
+        if self._link_address is not None and self._endpoint is None:
+            raise VehicleStateError("open() the vehicle before advancing it (its MAVLink link)")
+        endpoint = self._endpoint
+        if endpoint is not None:
+            endpoint.poll()
+            if self._steps == 0:
+                endpoint.send_due()  # boot telemetry at t = 0
+        self._requested_s += dt_s
+        target_steps = int(self._requested_s / self._h + 1e-6)
+        while self._steps < target_steps:
+            self._step()
+            if endpoint is not None:
+                endpoint.send_due()
+
+    def run_realtime(self, speed_factor: float = 1.0,
+                     stop_event: threading.Event | None = None) -> None:
+        """Free-run paced by the wall clock until ``stop_event`` is set (or KeyboardInterrupt)."""
+        if not (math.isfinite(speed_factor) and speed_factor > 0):
+            raise ValueError(f"speed_factor must be > 0, got {speed_factor}")
+        self.open()
+        stop_event = stop_event or threading.Event()
+        wall0, sim0 = time.monotonic(), self._requested_s
+        while not stop_event.is_set():
+            target = sim0 + (time.monotonic() - wall0) * speed_factor
+            lag = target - self._requested_s
+            if lag > _MAX_REALTIME_LAG_S:
+                logger.warning("real-time loop %.2f s behind: skipping ahead", lag)
+                wall0, sim0 = time.monotonic(), self._requested_s
+                lag = 0.0
+            if lag > 0:
+                self.advance(lag)
+            stop_event.wait(min(self._h / speed_factor, 0.005))
+
+    def _step(self) -> None:
+        h = self._h
+        body, par = self._body, self.params
+        # Estimator: drifting horizontal velocity error and the position error it integrates.
+        dv = self._vel_drift.step()
+        leak = 1.0 / par.position_drift_leak_s
+        pd = self._pos_drift
+        pd[0] += (dv[0] - pd[0] * leak) * h
+        pd[1] += (dv[1] - pd[1] * leak) * h
+        p, v, home = body.p, body.v, self._home
+        est_pos = [p[0] - home[0] + pd[0], p[1] - home[1] + pd[1], p[2]]
+        est_vel = [v[0] + dv[0], v[1] + dv[1], v[2]]
+        self._est_pos, self._est_vel = est_pos, est_vel
+        q = body.q
+        yaw = math.atan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]))
+        t = self._steps * h
+        sp = self.commander.update(t, h, est_pos, est_vel, yaw, body.on_ground)
+        if sp is None:
+            cmds = [0.0, 0.0, 0.0, 0.0]
+            self._controller.reset(yaw)
+        else:
+            thrust, tx, ty, tz = self._controller.update(h, sp, est_pos, est_vel, q, body.w)
+            if self.commander.landed and self._controller.vel_sp[2] > -_CLIMB_INTENT_MPS:
+                idle = _IDLE_FRACTION * par.max_motor_thrust_n
+                cmds = [idle, idle, idle, idle]
+                self._controller.reset(yaw)
+            else:
+                cmds = body.mix(thrust, tx, ty, tz)
+        g = self._gust.step()
+        w = par.wind_ned_mps
+        body.step(h, cmds, [w[0] + g[0], w[1] + g[1], w[2] + g[2]], self._alpha)
+        self._steps += 1
