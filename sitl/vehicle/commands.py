@@ -7,3 +7,53 @@ import argparse
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add this package's subcommands (each sets ``handler`` to a function of the namespace)."""
+    p = subparsers.add_parser(
+        "sitl", help="run the built-in simulated vehicle as a MAVLink endpoint",
+        description="Run the built-in simulated multirotor standalone, in real time (times a "
+        "speed factor), speaking MAVLink 2 like PX4 SITL (or ArduCopter) until Ctrl-C.")
+    p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
+                   help="MAVLink personality (default px4)")
+    p.add_argument("--speed-factor", type=float, default=1.0, metavar="N",
+                   help="simulated seconds per wall second, like PX4_SIM_SPEED_FACTOR (default 1)")
+    p.add_argument("--mavlink", default="udpout:127.0.0.1:14540", metavar="URL",
+                   help="udpout:HOST:PORT (send there, as PX4's offboard link) or "
+                   "udpin:HOST:PORT (listen) (default udpout:127.0.0.1:14540)")
+    p.add_argument("--seed", type=int, default=0, help="seed of wind gusts and estimator drift")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="stop after S wall-clock seconds (default: run until Ctrl-C)")
+    p.set_defaults(handler=run_sitl)
+
+
+def run_sitl(args: argparse.Namespace) -> int:
+    import signal
+    import threading
+
+    from sitl.vehicle import SimulatedVehicle
+
+    if args.duration is not None and not args.duration > 0:
+        raise ValueError(f"--duration must be > 0, got {args.duration}")
+    if not args.speed_factor > 0:
+        raise ValueError(f"--speed-factor must be > 0, got {args.speed_factor}")
+    stop = threading.Event()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    if args.duration is not None:
+        timer = threading.Timer(args.duration, stop.set)
+        timer.daemon = True
+        timer.start()
+    with SimulatedVehicle(autopilot=args.autopilot, mavlink_url=args.mavlink,
+                          seed=args.seed) as vehicle:
+        host, port = vehicle.mavlink_local_address
+        print(f"hil-landing sitl: {args.autopilot} vehicle, MAVLink 2 {args.mavlink} "
+              f"(local {host}:{port}), speed x{args.speed_factor:g}; Ctrl-C to stop", flush=True)
+        try:
+            vehicle.run_realtime(args.speed_factor, stop)
+        except KeyboardInterrupt:
+            pass
+        stats = vehicle.mavlink_stats
+        print(f"hil-landing sitl: stopped at t={vehicle.time_s:.1f} s simulated, mode "
+              f"{vehicle.mode}, {'armed' if vehicle.armed else 'disarmed'}, "
+              f"{stats.get('sent', 0)} messages sent, {stats.get('received', 0)} received, "
+              f"{stats.get('malformed', 0) + stats.get('unknown', 0)} malformed/unknown",
+              flush=True)
+    return 0
