@@ -9,6 +9,7 @@ pseudo-terminal path (see :class:`PtyPair`), ``loop://`` (bytes written come bac
 from __future__ import annotations
 
 import errno
+import io
 import logging
 import os
 import select
@@ -124,6 +125,14 @@ class SerialLink:
                 self._port.timeout = timeout
             first = self._port.read(1)
         return first + self.read_available() if first else b""
+
+    def fileno(self) -> int | None:
+        """The port's descriptor, to wait in ``select``; None where the URL has none (loop://)."""
+        with self._failing("fileno"):
+            try:
+                return self._port.fileno()
+            except io.UnsupportedOperation:
+                return None
 
     def close(self) -> None:
         self._port.close()

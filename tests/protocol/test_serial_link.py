@@ -1,6 +1,7 @@
 """Serial links on real pseudo-terminals, loop:// and socket:// (127.0.0.1), through pyserial."""
 
 import os
+import select
 import socket
 import subprocess
 import sys
@@ -221,6 +222,19 @@ def test_refused_socket_is_a_link_error() -> None:
         open_serial(f"socket://127.0.0.1:{port}")
 
 
+def test_fileno_wakes_select_on_a_pty_and_is_none_on_loop() -> None:
+    with PtyPair() as pair, SerialLink.open(pair.pc_path) as pc, \
+            SerialLink.open(pair.dut_path) as dut:
+        descriptor = dut.fileno()
+        assert descriptor is not None
+        assert select.select([descriptor], [], [], 0) == ([], [], [])
+        pc.write(b"S026")
+        assert select.select([descriptor], [], [], 5.0)[0] == [descriptor]
+        assert dut.read_available() == b"S026"
+    with SerialLink.open("loop://") as loop:
+        assert loop.fileno() is None
+
+
 def test_io_on_a_closed_link_is_a_link_error() -> None:
     link = SerialLink.open("loop://")
     link.close()
@@ -228,3 +242,10 @@ def test_io_on_a_closed_link_is_a_link_error() -> None:
         link.write(b"T111")
     with pytest.raises(LinkError, match="read failed"):
         link.read_available()
+    with PtyPair() as pair:
+        link = SerialLink.open(pair.pc_path)
+        link.close()
+        with pytest.raises(LinkError, match=f"^serial link {pair.pc_path}: fileno failed"):
+            link.fileno()
+        with pytest.raises(LinkError, match="read failed"):
+            link.read(0.1)
