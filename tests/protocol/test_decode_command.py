@@ -2,7 +2,6 @@
 
 import io
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -160,7 +159,6 @@ def test_pty_pair_command_until_interrupted() -> None:
         process.send_signal(signal.SIGINT)
         assert process.wait(timeout=10) == 130
         assert process.stderr.read() == "hil-landing: interrupted\n"
-        assert not os.path.exists(fields["pc"]) and not os.path.exists(fields["dut"])
     finally:
         process.kill()
         process.wait()

@@ -145,15 +145,17 @@ def test_an_end_can_be_closed_and_reopened() -> None:
                 assert pc.read(5.0) == b"t:1\n"
 
 
-def test_close_removes_both_terminals() -> None:
+def test_close_stops_the_relay_and_closes_every_descriptor() -> None:
+    # Counting this process's descriptors, not checking /dev/pts/N: others may reuse the number.
+    before = len(os.listdir("/proc/self/fd"))
     pair = PtyPair()
-    paths = (pair.pc_path, pair.dut_path)
-    assert all(os.path.exists(path) for path in paths)
+    assert len(os.listdir("/proc/self/fd")) == before + 6  # 2 masters, 2 slaves, a wake-up pipe
+    with SerialLink.open(pair.pc_path), SerialLink.open(pair.dut_path):
+        pass
     pair.close()
     pair.close()  # idempotent
     assert not pair._thread.is_alive()
-    for path in paths:
-        assert not os.path.exists(path)
+    assert len(os.listdir("/proc/self/fd")) == before
 
 
 def test_busy_port_is_a_one_line_link_error() -> None:
