@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import math
+import struct
 from collections import Counter
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any
@@ -78,6 +79,11 @@ _CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                  | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                  | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET)
 _EARTH_RADIUS_M = 6378137.0
+
+
+def _as_int(value: float) -> int:
+    """A float command parameter as an int; NaN/inf (\"unset\") become -1, matching nothing."""
+    return int(value) if math.isfinite(value) else -1
 
 
 class MavlinkEndpoint:
@@ -175,7 +181,12 @@ class MavlinkEndpoint:
         if target_sys not in (0, self.system_id) or target_comp not in (0, self.component_id):
             self.stats["not_for_us"] += 1
             return
-        handler(self, msg)
+        try:
+            handler(self, msg)
+        except (ValueError, TypeError, OverflowError, struct.error) as exc:
+            # Field values no client should send (e.g. out-of-range numbers): drop, never die.
+            self.stats["malformed"] += 1
+            logger.warning("dropped a %s the vehicle could not act on: %s", kind, exc)
 
     def _on_command_long(self, msg: Any) -> None:
         params = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
@@ -200,7 +211,7 @@ class MavlinkEndpoint:
     def _execute(self, command: int, p: list[float]) -> Result:
         v, c, now = self._v, self._v.commander, self._v.time_s
         if command == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM:
-            force = round(p[1]) == _FORCE_MAGIC
+            force = p[1] == _FORCE_MAGIC
             return c.arm(now, force) if p[0] >= 0.5 else c.disarm(now, force)
         if command == mavlink2.MAV_CMD_NAV_TAKEOFF:
             altitude = p[6] if math.isfinite(p[6]) else None
@@ -211,19 +222,19 @@ class MavlinkEndpoint:
         if command == mavlink2.MAV_CMD_NAV_LAND:
             return c.land(now)
         if command == mavlink2.MAV_CMD_DO_SET_MODE:
-            return self._set_mode(int(p[0]), p[1], p[2])
+            return self._set_mode(_as_int(p[0]), p[1], p[2])
         if command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL:
-            return self._set_message_interval(int(p[0]), p[1])
+            return self._set_message_interval(_as_int(p[0]), p[1])
         if command == mavlink2.MAV_CMD_GET_MESSAGE_INTERVAL:
-            name = self._name_of(int(p[0]))
+            name = self._name_of(_as_int(p[0]))
             if name is None:
                 return Result.UNSUPPORTED
             interval = self._interval_s.get(name, math.inf)
-            self._mav.message_interval_send(int(p[0]),
+            self._mav.message_interval_send(_as_int(p[0]),
                                             int(interval * 1e6) if math.isfinite(interval) else -1)
             return Result.ACCEPTED
         if command == mavlink2.MAV_CMD_REQUEST_MESSAGE:
-            name = self._name_of(int(p[0]))
+            name = self._name_of(_as_int(p[0]))
             if name is None:
                 return Result.UNSUPPORTED
             self._send(name)
@@ -238,9 +249,9 @@ class MavlinkEndpoint:
         if not base_mode & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED or not math.isfinite(main):
             return Result.DENIED
         if self._px4:
-            custom = px4_custom_mode(int(main), int(sub) if math.isfinite(sub) else 0)
+            custom = px4_custom_mode(_as_int(main) & 0xFF, int(sub) & 0xFF if math.isfinite(sub) else 0)
         else:
-            custom = int(main)
+            custom = _as_int(main)
         name = self._v.personality.mode_name(custom)
         return self._v.commander.set_mode(self._v.time_s, name)
 
@@ -254,6 +265,8 @@ class MavlinkEndpoint:
         name = self._name_of(message_id)
         if name is None or name == "AUTOPILOT_VERSION":
             return Result.UNSUPPORTED
+        if not math.isfinite(interval_us):
+            return Result.DENIED
         if interval_us == 0:  # back to the default rate
             hz = self._default_rates[name] or PX4_STREAM_RATES_HZ[name]
             self._set_interval(name, 1.0 / hz)
