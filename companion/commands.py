@@ -1,9 +1,155 @@
-"""`hil-landing` subcommands of the `companion` package."""
+"""`hil-landing` subcommands of the companion: land, campaign, report."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+EXIT_FAILED_LANDING = 1
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add this package's subcommands (each sets ``handler`` to a function of the namespace)."""
+    _register_land(subparsers)
+    _register_campaign(subparsers)
+    _register_report(subparsers)
+
+
+def _add_rig_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options that pick the vehicle, the DUT and the clock (shared by land and campaign)."""
+    rig = parser.add_argument_group("vehicle, DUT and clock")
+    rig.add_argument("--fc", default="builtin", metavar="builtin|URL",
+                     help="flight controller: the built-in simulated vehicle (default) or a MAVLink "
+                          "URL such as udpin://0.0.0.0:14540 (PX4 SITL), tcp://127.0.0.1:5760 "
+                          "(ArduPilot SITL), serial:///dev/ttyACM0:921600")
+    rig.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
+                     help="personality of the built-in vehicle (default px4)")
+    rig.add_argument("--dut", default="twin", metavar="twin|twin-pty|SERIAL_URL",
+                     help="device under test: the in-process twin (default), the twin in its own "
+                          "process over a pseudo-terminal pair, or a serial port of a real board")
+    clock = rig.add_mutually_exclusive_group()
+    clock.add_argument("--lockstep", dest="lockstep", action="store_true", default=None,
+                       help="simulated time, as fast as the machine allows (default with builtin)")
+    clock.add_argument("--realtime", dest="lockstep", action="store_false",
+                       help="wall-clock time (default with an external autopilot)")
+    rig.add_argument("--clean", action="store_true",
+                     help="a plain world: no ground texture noise, distractors or sensor noise")
+
+
+def _rig_config(args: argparse.Namespace):
+    from companion.rig import RigConfig
+
+    return RigConfig(fc=args.fc, autopilot=args.autopilot, dut=args.dut, lockstep=args.lockstep,
+                     clean=args.clean)
+
+
+def _register_land(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "land", help="fly one landing trial and print its result as one JSON line",
+        description="Take off, fly to the start pose, trigger the DUT (T111) and land on the pad. "
+                    "Prints one JSON line; exit 0 on success, 1 on a failed landing, 2 on bad "
+                    "arguments or a rig that cannot start.")
+    parser.add_argument("--start", default="2,-1.5,7,45", metavar="X,Y,ALT,YAW",
+                        help="start pose: north and east metres from the pad's centre, altitude "
+                             "above ground (m), yaw (degrees clockwise from north); default "
+                             "%(default)s")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the world's noise")
+    parser.add_argument("--quiet", action="store_true", help="no live progress on stderr")
+    _add_rig_arguments(parser)
+    parser.set_defaults(handler=_run_land)
+
+
+def _run_land(args: argparse.Namespace) -> int:
+    from companion.campaign.starts import StartPose
+    from companion.session import fly_trial
+
+    start = StartPose.parse(args.start)
+    progress = None if args.quiet or not sys.stderr.isatty() else _print_live
+    result = fly_trial(_rig_config(args), start, seed=args.seed, progress=progress)
+    if progress:
+        print(file=sys.stderr)
+    print(json.dumps(result.to_json_dict()))
+    return 0 if result.succeeded else EXIT_FAILED_LANDING
+
+
+def _print_live(status: str) -> None:
+    print(f"\r{status:<100.100}", end="", file=sys.stderr, flush=True)
+
+
+def _register_campaign(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "campaign", help="run N landing trials from random starts and write a report",
+        description="The paper's experiment: N trials from random starts (altitude U(5,10) m, "
+                    "north within +/- alt/3, east within +/- alt/2, yaw U(0,360)), per-trial seeds "
+                    "derived from --seed. Writes trials.csv (a row as each trial ends), "
+                    "trajectories/, summary.json, report.md and plots into --out.")
+    parser.add_argument("--trials", type=_positive_int, default=100, help="default %(default)s")
+    parser.add_argument("--seed", type=int, default=0, help="campaign seed (default 0)")
+    parser.add_argument("--out", type=Path, default=Path("campaign"),
+                        help="output folder (default ./campaign); never overwritten silently")
+    parser.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
+                        help="parallel trials (default: number of cores, %(default)s)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue an interrupted campaign in --out")
+    _add_rig_arguments(parser)
+    parser.set_defaults(handler=_run_campaign)
+
+
+def _run_campaign(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from companion.campaign.runner import CampaignConfig, run_campaign
+
+    config = CampaignConfig(trials=args.trials, seed=args.seed, workers=args.workers,
+                            rig=_rig_config(args))
+    successes = 0
+    bar = tqdm(total=config.trials, unit="trial", file=sys.stderr, dynamic_ncols=True,
+               desc="landings")
+
+    def on_trial(row, done: int, total: int) -> None:
+        nonlocal successes
+        successes += row.succeeded
+        if bar.n == 0 and done > 1:
+            bar.update(done - 1)  # rows found on resume
+        bar.update(1)
+        bar.set_postfix(success=f"{successes}/{bar.n}")
+
+    try:
+        summary = run_campaign(args.out, config, resume=args.resume, on_trial=on_trial)
+    finally:
+        bar.close()
+    print(json.dumps(summary))
+    print(f"report: {args.out / 'report.md'}", file=sys.stderr)
+    return 0
+
+
+def _register_report(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "report", help="rebuild summary.json, report.md and the plots of a campaign folder",
+        description="Rebuilds the report and plots from DIR/trials.csv and DIR/trajectories/.")
+    parser.add_argument("dir", type=Path, metavar="DIR")
+    parser.set_defaults(handler=_run_report)
+
+
+def _run_report(args: argparse.Namespace) -> int:
+    from companion.campaign.records import TRIALS_CSV
+    from companion.campaign.report import build_report
+    from companion.campaign.runner import campaign_wall_s
+
+    if not (args.dir / TRIALS_CSV).is_file():
+        raise ValueError(f"{args.dir} has no {TRIALS_CSV}")
+    summary = build_report(args.dir, campaign_wall_s(args.dir))
+    print(json.dumps(summary))
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value

@@ -1,0 +1,148 @@
+"""Run a campaign: trials in worker processes, each row written the moment its trial ends.
+
+The campaign's settings are kept in ``campaign.json`` so ``--resume`` carries on with the same
+seed and rig, and an existing folder is never overwritten silently.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing
+import os
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from companion.campaign.records import TrialRow, append_row, read_rows, write_trajectory
+from companion.campaign.report import build_report
+from companion.campaign.starts import StartPose, draw_start, trial_seed
+from companion.result import FAILURE, LandingResult
+from companion.rig import RigConfig
+from protocol.errors import HilLandingError
+
+log = logging.getLogger(__name__)
+
+CAMPAIGN_JSON = "campaign.json"
+
+
+class CampaignError(HilLandingError):
+    """The campaign cannot start or resume (folder in use, settings differ, ...)."""
+
+
+@dataclass(frozen=True, slots=True)
+class CampaignConfig:
+    trials: int = 100
+    seed: int = 0
+    workers: int = field(default_factory=lambda: os.cpu_count() or 1)
+    rig: RigConfig = field(default_factory=RigConfig)
+
+    def __post_init__(self) -> None:
+        if self.trials < 1:
+            raise ValueError(f"--trials must be at least 1, got {self.trials}")
+        if self.workers < 1:
+            raise ValueError(f"--workers must be at least 1, got {self.workers}")
+
+
+@dataclass(frozen=True, slots=True)
+class TrialTask:
+    trial: int
+    seed: int
+    start: StartPose
+    rig: RigConfig
+
+
+def plan_trials(config: CampaignConfig) -> list[TrialTask]:
+    tasks = []
+    for trial in range(config.trials):
+        seed = trial_seed(config.seed, trial)
+        start = draw_start(np.random.default_rng(seed))
+        tasks.append(TrialTask(trial, seed, start, config.rig))
+    return tasks
+
+
+def run_trial(task: TrialTask) -> tuple[TrialTask, LandingResult]:
+    """One trial in a fresh rig; any failure of the rig is a failed trial, not a dead campaign."""
+    from companion.session import fly_trial  # heavy imports stay in the workers
+
+    started = time.monotonic()
+    try:
+        result = fly_trial(task.rig, task.start, seed=task.seed)
+    except HilLandingError as exc:
+        result = LandingResult(outcome=FAILURE, reason=f"error: {exc}")
+    result.wall_s = time.monotonic() - started
+    return task, result
+
+
+def prepare_directory(out: Path, config: CampaignConfig, resume: bool) -> float:
+    """Create or check the campaign folder; returns the wall seconds already spent in it."""
+    settings = {"trials": config.trials, "seed": config.seed, "rig": asdict(config.rig)}
+    meta_path = out / CAMPAIGN_JSON
+    if resume:
+        if not meta_path.exists():
+            raise CampaignError(f"{out} holds no campaign to resume (no {CAMPAIGN_JSON})")
+        meta = json.loads(meta_path.read_text())
+        if meta["settings"]["seed"] != config.seed or meta["settings"]["rig"] != settings["rig"]:
+            raise CampaignError(f"{out} was run with other settings: {meta['settings']}")
+        return float(meta.get("wall_s", 0.0))
+    if out.exists() and any(out.iterdir()):
+        raise CampaignError(f"{out} already exists and is not empty: pass --resume to continue it, "
+                            "or choose another --out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        _write_meta(out, settings, 0.0)
+    except OSError as exc:
+        raise CampaignError(f"cannot write to {out}: {exc.strerror or exc}") from None
+    return 0.0
+
+
+def run_campaign(out: Path, config: CampaignConfig, *, resume: bool = False,
+                 on_trial: Callable[[TrialRow, int, int], None] | None = None) -> dict:
+    """Run (or resume) the campaign into ``out``; returns the summary. ``on_trial(row, done,
+    total)`` is called after each row is on disk (the CLI's progress bar)."""
+    wall_before = prepare_directory(out, config, resume)
+    settings = {"trials": config.trials, "seed": config.seed, "rig": asdict(config.rig)}
+    done = {row.trial for row in read_rows(out)}
+    pending = [t for t in plan_trials(config) if t.trial not in done]
+    started = time.monotonic()
+    finished = len(done)
+
+    def record(task: TrialTask, result: LandingResult) -> None:
+        nonlocal finished
+        write_trajectory(out, task.trial, result.trajectory)
+        row = TrialRow.from_result(task.trial, task.seed, task.start, result)
+        append_row(out, row)
+        finished += 1
+        _write_meta(out, settings, wall_before + time.monotonic() - started)
+        if on_trial:
+            on_trial(row, finished, config.trials)
+
+    try:
+        if config.workers == 1 or len(pending) <= 1:
+            for task in pending:
+                record(*run_trial(task))
+        else:
+            ctx = multiprocessing.get_context("spawn")  # no inherited threads or sockets
+            with ctx.Pool(min(config.workers, len(pending))) as pool:
+                for task, result in pool.imap_unordered(run_trial, pending):
+                    record(task, result)
+    finally:
+        wall_s = wall_before + time.monotonic() - started
+        _write_meta(out, settings, wall_s)
+    return build_report(out, wall_s)
+
+
+def _write_meta(out: Path, settings: dict, wall_s: float) -> None:
+    tmp = out / (CAMPAIGN_JSON + ".tmp")
+    tmp.write_text(json.dumps({"settings": settings, "wall_s": wall_s}, indent=2) + "\n")
+    tmp.replace(out / CAMPAIGN_JSON)
+
+
+def campaign_wall_s(out: Path) -> float:
+    meta_path = out / CAMPAIGN_JSON
+    if meta_path.exists():
+        return float(json.loads(meta_path.read_text()).get("wall_s", 0.0))
+    return float(sum(r.wall_s for r in read_rows(out)))

@@ -1,0 +1,148 @@
+"""The rig of one landing: vehicle + flight-controller client, DUT + link, world + sensors, clock.
+
+Built in one place from a :class:`RigConfig` (the CLI's ``--fc``, ``--dut``, ``--lockstep``
+options), so ``land`` and ``campaign`` differ only in how many trials they fly:
+
+- ``fc="builtin"``: the built-in simulated vehicle in this process, spoken to over its real
+  MAVLink UDP endpoint on loopback (an ephemeral port); in lockstep the clock's sleep steps it.
+  Camera and rangefinder read its true pose.
+- ``fc=URL``: an external autopilot (PX4/ArduPilot SITL, a real flight controller) on the wall
+  clock; camera and rangefinder follow the pose its telemetry reports.
+- ``dut="twin"``: the twin in this process (synchronous, deterministic); ``"twin-pty"``: the twin
+  in its own process behind a real pseudo-terminal pair; anything else: a serial URL of a board.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, contextmanager
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from companion.clock import Clock, LockstepClock, WallClock
+from companion.dut_link import DutLink
+from companion.fc import FlightController
+from sitl.camera import Camera
+from sitl.pose import Pose
+from sitl.rangefinder import Rangefinder
+
+if TYPE_CHECKING:
+    from sitl.vehicle.vehicle import SimulatedVehicle
+
+log = logging.getLogger(__name__)
+
+BUILTIN = "builtin"
+TWIN = "twin"
+TWIN_PTY = "twin-pty"
+LOCKSTEP_TICK_S = 0.01
+
+
+@dataclass(frozen=True, slots=True)
+class RigConfig:
+    fc: str = BUILTIN
+    autopilot: str = "px4"        # personality of the built-in vehicle
+    dut: str = TWIN
+    lockstep: bool | None = None  # None: lockstep with the built-in vehicle, real time otherwise
+    clean: bool = False           # world without noise and clutter
+    frame_rate_hz: float = 25.0
+
+    def __post_init__(self) -> None:
+        if self.autopilot not in ("px4", "ardupilot"):
+            raise ValueError(f"autopilot must be px4 or ardupilot, got {self.autopilot!r}")
+        if self.lockstep and self.fc != BUILTIN:
+            raise ValueError("--lockstep needs the built-in vehicle (--fc builtin); an external "
+                             "autopilot runs on its own clock")
+        if not 1.0 <= self.frame_rate_hz <= 120.0:
+            raise ValueError(f"frame rate must be within 1..120 Hz, got {self.frame_rate_hz}")
+
+    @property
+    def is_lockstep(self) -> bool:
+        return self.fc == BUILTIN if self.lockstep is None else self.lockstep
+
+
+@dataclass
+class Rig:
+    config: RigConfig
+    clock: Clock
+    fc: FlightController
+    dut: DutLink
+    camera: Camera
+    rangefinder: Rangefinder
+    vehicle: "SimulatedVehicle | None"     # the built-in vehicle, when it is in this process
+    kill_dut: Callable[[], None] | None = None  # fault injection (twin-pty only)
+
+    def pose(self) -> Pose | None:
+        """The pose the world is rendered from: the truth in-process, else telemetry."""
+        return self.vehicle.pose if self.vehicle is not None else self.fc.telemetry.pose
+
+
+@contextmanager
+def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
+    """Everything one trial needs, opened; closed again (vehicle, processes, ports) on exit."""
+    from companion.fc import open_flight_controller
+    from sitl.camera import CameraParams
+    from sitl.world import World, WorldParams
+    import numpy as np
+
+    world_rng, range_rng, vehicle_seed = np.random.default_rng([seed, 1]).spawn(3)
+    with ExitStack() as stack:
+        vehicle = None
+        if config.fc == BUILTIN:
+            from sitl.vehicle.vehicle import SimulatedVehicle
+
+            holder: list[SimulatedVehicle] = []
+            clock: Clock = (LockstepClock(lambda dt: holder[0].advance(dt), LOCKSTEP_TICK_S)
+                            if config.is_lockstep else WallClock())
+            fc = open_flight_controller("udpin://127.0.0.1:0", clock)
+            stack.callback(fc.close)
+            vehicle = SimulatedVehicle(autopilot=config.autopilot,
+                                       mavlink_url=f"udpout:127.0.0.1:{fc.local_port}",
+                                       seed=int(vehicle_seed.integers(2**31)))
+            holder.append(vehicle)
+            stack.enter_context(vehicle)
+            if not config.is_lockstep:
+                _run_in_background(stack, vehicle)
+        else:
+            clock = WallClock()
+            fc = open_flight_controller(config.fc, clock)
+            stack.callback(fc.close)
+
+        world = World(WorldParams.clean() if config.clean else WorldParams(), seed=world_rng)
+        camera = Camera(CameraParams(), world)
+        rangefinder = Rangefinder(seed=range_rng)
+        dut, kill = _open_dut(config, stack)
+        yield Rig(config, clock, fc, dut, camera, rangefinder, vehicle, kill)
+
+
+def _run_in_background(stack: ExitStack, vehicle) -> None:
+    stop = threading.Event()
+    thread = threading.Thread(target=vehicle.run_realtime, kwargs={"stop_event": stop},
+                              name="builtin-vehicle", daemon=True)
+    thread.start()
+
+    def halt() -> None:
+        stop.set()
+        thread.join(timeout=2.0)
+
+    stack.callback(halt)
+
+
+def _open_dut(config: RigConfig, stack: ExitStack) -> tuple[DutLink, Callable[[], None] | None]:
+    from zynq.video import FrameMode
+
+    mode = FrameMode.EVERY if config.is_lockstep else FrameMode.LATEST
+    if config.dut == TWIN:
+        from companion.dut_link import open_in_process_twin
+
+        return stack.enter_context(open_in_process_twin(mode)), None
+    if config.dut == TWIN_PTY:
+        from companion.dut_link import TwinProcess
+
+        twin = stack.enter_context(TwinProcess(lockstep=config.is_lockstep))
+        return twin.link, twin.kill
+    from companion.dut_link import open_serial_dut
+    from companion.video import open_display_output
+
+    return stack.enter_context(open_serial_dut(config.dut, open_display_output())), None

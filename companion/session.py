@@ -1,0 +1,232 @@
+"""One landing trial, the paper's procedure (DESIGN.md), through the whole stack.
+
+Take off, fly to the start pose and yaw, hover, start offboard, trigger the DUT (``T111`` until
+``t:1``), then run the control loop until the DUT says ``l:`` and the autopilot has landed. Each
+cycle renders the camera at the vehicle's pose, measures the range, hands both to the DUT and
+streams the DUT's setpoint, checked by the safety layer, to the autopilot. Whatever happens (an
+exception, Ctrl-C, a dead link), the vehicle is left holding or landing, never flying on.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from companion.campaign.starts import StartPose
+from companion.dut_link import DutLinkError, DutReply
+from companion.fc import FlightControllerError
+from companion.result import (CRASH, FAILURE, GEOFENCE, LINK_LOST, PAD_LOST, SUCCESS, TIMEOUT,
+                              LandingResult, TrajectorySample)
+from companion.rig import Rig, RigConfig, open_rig
+from companion.safety import (SafetyConfig, Setpoint, SetpointWatchdog, WatchdogState, clamp,
+                              geofence_violation)
+from sitl.pose import Pose, wrap_angle
+
+log = logging.getLogger(__name__)
+
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True, slots=True)
+class SessionConfig:
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+    hover_before_trigger_s: float = 1.0
+    pad_lost_s: float = 3.0        # pad out of the camera's view this long -> failure
+    hold_before_land_s: float = 2.0  # after an abort: hold this long, then land
+    touchdown_timeout_s: float = 30.0
+    crash_speed_m_s: float = 2.5   # vertical speed at touchdown above this is a crash
+    trajectory_every_s: float = 0.2
+
+
+def fly_trial(rig_config: RigConfig, start: StartPose, *, seed: int = 0,
+              session: SessionConfig | None = None, progress: Progress | None = None,
+              on_rig: Callable[[Rig], None] | None = None) -> LandingResult:
+    """Open a rig, fly one trial, close the rig. ``on_rig`` sees the rig before the flight
+    (tests use it to inject faults)."""
+    wall0 = time.monotonic()
+    with open_rig(rig_config, seed) as rig:
+        if on_rig:
+            on_rig(rig)
+        result = LandingSession(rig, session or SessionConfig(), progress).fly(start)
+    result.wall_s = time.monotonic() - wall0
+    return result
+
+
+class LandingSession:
+    def __init__(self, rig: Rig, config: SessionConfig, progress: Progress | None = None) -> None:
+        self.rig = rig
+        self.config = config
+        self._progress = progress or (lambda status: None)
+        self._altitude_m = 0.0   # last valid range reading, what `a:` is answered with
+        self._result = LandingResult(outcome=FAILURE)
+        self._t0 = 0.0
+
+    def fly(self, start: StartPose) -> LandingResult:
+        rig, result = self.rig, self._result
+        self._t0 = rig.clock.now()
+        try:
+            self._take_off_to(start)
+            trigger_s = self._trigger()
+            outcome = self._control_loop(trigger_s)
+            if outcome is None:
+                self._touch_down(trigger_s)
+            else:
+                result.reason = outcome
+                self._abort()
+        except (FlightControllerError, DutLinkError) as exc:
+            log.warning("trial failed: %s", exc)
+            result.reason = f"error: {exc}"
+            self._abort()
+        except BaseException:
+            self._abort()
+            raise
+        finally:
+            result.sim_s = rig.clock.now() - self._t0
+            result.bad_messages = rig.dut.bad_messages
+            self._stop_dut()
+        return result
+
+    # --- phases ------------------------------------------------------------------------
+
+    def _take_off_to(self, start: StartPose) -> None:
+        fc = self.rig.fc
+        self._progress(f"connecting to the vehicle ({self.rig.config.fc})")
+        fc.connect()
+        fc.wait_ready()
+        self._progress("arming, taking off")
+        fc.arm()
+        fc.takeoff(start.altitude_m)
+        self._progress(f"flying to the start {start}")
+        fc.fly_to(start.north_m, start.east_m, start.altitude_m, math.radians(start.yaw_deg))
+        fc.start_offboard()
+        self._stream_zero(self.config.hover_before_trigger_s)
+
+    def _trigger(self) -> float:
+        self._progress("triggering the DUT (T111)")
+        self.rig.dut.start()
+        return self.rig.clock.now()
+
+    def _control_loop(self, trigger_s: float) -> str | None:
+        """Run until the DUT hands over (returns None) or the trial must stop (the reason)."""
+        rig, cfg, result = self.rig, self.config, self._result
+        clock, safety = rig.clock, cfg.safety
+        watchdog = SetpointWatchdog(safety, trigger_s)
+        period = 1.0 / rig.config.frame_rate_hz
+        pad_seen_s = trigger_s
+        next_sample = trigger_s
+        while True:
+            now = clock.now()
+            pose = rig.pose()
+            if pose is None:
+                return LINK_LOST
+            if now >= next_sample:
+                self._sample(now, pose)
+                next_sample = now + cfg.trajectory_every_s
+            if now - trigger_s > safety.timeout_s:
+                return TIMEOUT
+            if geofence_violation(pose, safety, *self._pad_position()):
+                return GEOFENCE
+            if rig.camera.ground_truth(pose) is not None:
+                pad_seen_s = now
+            elif now - pad_seen_s > cfg.pad_lost_s:
+                return PAD_LOST
+            reply = self._exchange(pose, now)
+            if reply is not None and reply.land:
+                self._progress("DUT: land")
+                rig.fc.land()
+                return None
+            if reply is not None:
+                checked = clamp(Setpoint(reply.vx_m_s, reply.vy_m_s, reply.vz_m_s,
+                                         reply.yaw_rate_deg_s), safety)
+                if checked is not None:
+                    watchdog.accept(checked, now)
+                    result.frame_to_setpoint_ms.append(reply.latency_s * 1e3)
+            setpoint, state = watchdog.output(now)
+            result.watchdog_trips = watchdog.trips
+            if state is WatchdogState.ABORT:
+                return LINK_LOST
+            received = time.monotonic()
+            rig.fc.send_velocity_body(setpoint.forward_m_s, setpoint.right_m_s,
+                                      setpoint.down_m_s, math.radians(setpoint.yaw_rate_deg_s))
+            if reply is not None and state is WatchdogState.LIVE:
+                result.setpoints += 1
+                result.setpoint_to_mavlink_ms.append((time.monotonic() - received) * 1e3)
+            self._progress(f"t={now - trigger_s:5.1f}s alt={pose.altitude_m:5.2f}m "
+                           f"setpoints={result.setpoints} watchdog={watchdog.trips}")
+            clock.sleep(period)
+
+    def _exchange(self, pose: Pose, now: float) -> DutReply | None:
+        rig = self.rig
+        distance = rig.rangefinder.measure(pose)
+        if distance is not None:
+            self._altitude_m = distance
+        frame = rig.camera.render_gray(pose)
+        try:
+            if rig.config.is_lockstep:
+                return rig.dut.exchange(frame, now, self._altitude_m)
+            replies = rig.dut.push(frame, now, self._altitude_m)
+            return replies[-1] if replies else None
+        except DutLinkError as exc:
+            log.debug("no DUT reply: %s", exc)
+            return None
+
+    def _touch_down(self, trigger_s: float) -> None:
+        rig, result = self.rig, self._result
+        rig.fc.wait_landed(self.config.touchdown_timeout_s)
+        touchdown_s = rig.clock.now()
+        pose = rig.pose()
+        self._sample(touchdown_s, pose)
+        result.time_s = touchdown_s - trigger_s
+        pad_n, pad_e = self._pad_position()
+        pad_yaw = rig.camera.world.params.pad_yaw_rad
+        dn, de = pose.north_m - pad_n, pose.east_m - pad_e
+        # Errors in the pad's frame: x along its heading (rectangle -> square), y to its right.
+        result.error_x_m = dn * math.cos(pad_yaw) + de * math.sin(pad_yaw)
+        result.error_y_m = -dn * math.sin(pad_yaw) + de * math.cos(pad_yaw)
+        result.error_theta_rad = wrap_angle(pose.yaw_rad - pad_yaw)
+        if rig.vehicle is not None and rig.vehicle.touchdown_speed_mps > self.config.crash_speed_m_s:
+            result.reason = CRASH
+            return
+        result.outcome = SUCCESS
+        self._progress(f"landed: error x={result.error_x_m:+.3f} m y={result.error_y_m:+.3f} m "
+                       f"theta={math.degrees(result.error_theta_rad):+.2f} deg")
+
+    def _abort(self) -> None:
+        """Stop offboard and hold, then land: the vehicle must not fly on."""
+        rig = self.rig
+        self._progress(f"aborting ({self._result.reason}): hold, then land")
+        try:
+            rig.fc.hold()
+            rig.clock.sleep(self.config.hold_before_land_s)
+            rig.fc.land()
+            rig.fc.wait_landed(self.config.touchdown_timeout_s)
+        except BaseException as exc:  # noqa: BLE001 - last resort, whatever failed
+            log.warning("abort did not complete (%s); fail-safe", exc)
+            rig.fc.fail_safe()
+
+    def _stop_dut(self) -> None:
+        try:
+            if self.rig.dut.running:
+                self.rig.dut.stop(timeout_s=1.0)
+        except DutLinkError as exc:
+            log.info("DUT did not acknowledge T000: %s", exc)
+
+    # --- helpers -------------------------------------------------------------------------
+
+    def _stream_zero(self, seconds: float) -> None:
+        clock = self.rig.clock
+        end = clock.now() + seconds
+        while clock.now() < end:
+            self.rig.fc.send_velocity_body(0.0, 0.0, 0.0, 0.0)
+            clock.sleep(0.05)
+
+    def _sample(self, now: float, pose: Pose) -> None:
+        self._result.trajectory.append(TrajectorySample(now - self._t0, pose.north_m, pose.east_m,
+                                                        pose.altitude_m, pose.yaw_rad))
+
+    def _pad_position(self) -> tuple[float, float]:
+        params = self.rig.camera.world.params
+        return params.pad_north_m, params.pad_east_m
