@@ -79,6 +79,8 @@ class Shadow:
     semi_b_m: float
     strength: float  # fraction of light removed in the umbra
     penumbra_m: float
+    #: Outline wobble (a tree's canopy): relative amplitudes and phases of harmonics 2, 3, ...
+    lobes: tuple[tuple[float, float], ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,8 +95,8 @@ class WorldParams:
     texture_contrast: float = 1.0
     distractors: int = 14
     distractor_radius_m: float = 14.0
-    shadows: int = 4
-    shadow_strength: float = 0.45
+    shadows: int = 3
+    shadow_strength: float = 0.4
     #: Relative brightness change from one side of a 40 m scene to the other (sun, clouds).
     lighting_gradient: float = 0.3
     #: Relative darkening of the frame's corners (lens vignetting).
@@ -125,8 +127,8 @@ class WorldParams:
     def clean(cls, **overrides: object) -> "WorldParams":
         """The plain view: textured ground and the pad only; no distractors, shadows, lighting
         gradient, vignetting, noise or blur."""
-        plain = dict(distractors=0, shadows=0, lighting_gradient=0.0, vignetting=0.0,
-                     noise_std=0.0, blur_sigma_px=0.0)
+        plain: dict[str, object] = dict(distractors=0, shadows=0, lighting_gradient=0.0,
+                                        vignetting=0.0, noise_std=0.0, blur_sigma_px=0.0)
         plain.update(overrides)
         return cls(**plain)  # type: ignore[arg-type]
 
@@ -138,7 +140,7 @@ class WorldParams:
 class _GroundMap:
     bgr: np.ndarray
     gray: np.ndarray
-    # Map pixel (col, row) -> ground (north, east): north = north0 - row*res, east = east0 + col*res.
+    # Map pixel (col, row) -> ground: north = north0 - row*res, east = east0 + col*res.
     north0_m: float
     east0_m: float
     res_m: float
@@ -305,12 +307,12 @@ class World:
                                                         (2, 1.3, 0.25, 0)]
         spacing, index = 1.6, 3
         while spacing >= 2.0 * res:
-            octaves.append((index, spacing, (spacing / 1.6) ** 0.3, 1))
+            octaves.append((index, spacing, (spacing / 1.6) ** 0.12, 1))
             spacing /= 2.0
             index += 1
         patches, detail = _octave_sum(seed, octaves, north0, east0, res, n_px)
         soil = np.clip((patches - 0.25) * 2.0, 0.0, 1.0)
-        shade = 1.0 + 0.2 * p.texture_contrast * detail
+        shade = 1.0 + 0.16 * p.texture_contrast * detail
         channels = []
         for c in range(3):
             channel = soil * (SOIL_BGR[c] - GRASS_BGR[c])
@@ -354,7 +356,8 @@ class World:
             dn = (north[r0:r1] - sh.north_m)[:, None]
             de = (east[c0:c1] - sh.east_m)[None, :]
             cy, sy = math.cos(sh.yaw_rad), math.sin(sh.yaw_rad)
-            sdf = _ellipse_sdf(cy * dn + sy * de, -sy * dn + cy * de, sh.semi_a_m, sh.semi_b_m)
+            sdf = _lobed_sdf(cy * dn + sy * de, -sy * dn + cy * de, sh.semi_a_m, sh.semi_b_m,
+                             sh.lobes)
             umbra = coverage(sdf, max(sh.penumbra_m, res))
             light[r0:r1, c0:c1] *= (1.0 - sh.strength * umbra).astype(np.float32)
         return light
@@ -370,18 +373,18 @@ class World:
         for _ in range(p.distractors):
             kind = str(rng.choice(["disc", "box", "ring", "blob", "box"]))
             if kind == "disc":
-                a, b = rng.uniform(0.4, 1.2) * side / 2 * 1.2, 0.0
+                a, b = rng.uniform(0.45, 1.4) * side / 2, 0.0
             elif kind == "box":
-                a = rng.uniform(0.4, 1.3) * side / 2
+                a = rng.uniform(0.6, 1.4) * side / 2
                 b = a * rng.uniform(1.0, 2.8)
             elif kind == "ring":
-                a = rng.uniform(0.35, 0.9) * m.ring_outer_radius_m
+                a = rng.uniform(0.35, 1.0) * m.ring_outer_radius_m
                 b = rng.uniform(0.6, 1.3) * (m.ring_outer_radius_m - m.ring_inner_radius_m)
             else:
-                a = rng.uniform(0.3, 1.2) * side
+                a = rng.uniform(0.5, 1.5) * side
                 b = a * rng.uniform(0.3, 1.0)
             d = Distractor(kind, 0.0, 0.0, float(rng.uniform(0, 2 * math.pi)), float(a),
-                           float(b), float(rng.uniform(0.06, 0.3)))
+                           float(b), float(rng.uniform(0.03, 0.22)))
             radius = float(np.sqrt(rng.uniform((keep_out + d.radius_m) ** 2,
                                                max(p.distractor_radius_m,
                                                    keep_out + d.radius_m + 0.1) ** 2)))
@@ -399,9 +402,12 @@ class World:
             a = float(rng.uniform(1.0, 4.0))
             out.append(Shadow(p.pad_north_m + radius * math.cos(bearing),
                               p.pad_east_m + radius * math.sin(bearing),
-                              float(rng.uniform(0, 2 * math.pi)), a, a * float(rng.uniform(0.3, 0.8)),
+                              float(rng.uniform(0, 2 * math.pi)), a,
+                              a * float(rng.uniform(0.3, 0.8)),
                               p.shadow_strength * float(rng.uniform(0.6, 1.0)),
-                              float(rng.uniform(0.1, 0.4))))
+                              float(rng.uniform(0.1, 0.4)),
+                              tuple((float(rng.uniform(0.0, 0.25 / k)),
+                                     float(rng.uniform(0, 2 * math.pi))) for k in range(2, 7))))
         return out
 
 
@@ -452,6 +458,17 @@ def _shade(bgr: tuple[int, int, int], gray: bool) -> tuple[int, ...]:
 def _ellipse_sdf(x: np.ndarray, y: np.ndarray, a: float, b: float) -> np.ndarray:
     """An approximate signed distance to an ellipse (exact on the axes; fine for soft shapes)."""
     return (np.hypot(x / a, y / b) - 1.0) * min(a, b)
+
+
+def _lobed_sdf(x: np.ndarray, y: np.ndarray, a: float, b: float,
+               lobes: tuple[tuple[float, float], ...]) -> np.ndarray:
+    """An ellipse whose radius wobbles with the angle (harmonics 2, 3, ...): a canopy's outline."""
+    if not lobes:
+        return _ellipse_sdf(x, y, a, b)
+    angle = np.arctan2(y * a, x * b)
+    wobble = 1.0 + sum(amp * np.cos((k + 2) * angle + phase)
+                       for k, (amp, phase) in enumerate(lobes))
+    return (np.hypot(x / a, y / b) / wobble - 1.0) * min(a, b)
 
 
 def _apply_h(h: np.ndarray, pts: np.ndarray) -> np.ndarray:
