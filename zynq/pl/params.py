@@ -33,7 +33,7 @@ class PipelineParams:
     """
 
     block_px: int = 40
-    min_contrast: int = 24
+    min_contrast: int = 48
     fill_passes: int = 3
 
     def __post_init__(self) -> None:
