@@ -2,6 +2,7 @@
 
 import io
 import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -58,7 +59,8 @@ DUT_OUTPUT = """\
 """
 
 CASES = [("pc", PC_CAPTURE, PC_OUTPUT), ("dut", DUT_CAPTURE, DUT_OUTPUT)]
-SCRIPT = str(Path(sys.executable).with_name("hil-landing"))
+# The console script next to this interpreter (the project's venv), else the one on PATH.
+SCRIPT = shutil.which("hil-landing", path=str(Path(sys.executable).parent)) or "hil-landing"
 
 
 @pytest.mark.parametrize(("direction", "capture", "output"), CASES)

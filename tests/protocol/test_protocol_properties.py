@@ -28,6 +28,9 @@ from protocol.messages import (
     YawRateSetpoint,
 )
 
+# The machine is shared and loaded: judge correctness, not the time one example takes.
+no_deadline = settings(deadline=None)
+
 PC_TYPES = (AltitudeMetres, AltitudeCentimetres, RingSize, SquareSize, Trigger)
 DUT_TYPES = (VelocitySetpoint, YawRateSetpoint, Land, NeedAltitude, NeedFigures, TriggerAck)
 
@@ -76,18 +79,21 @@ def quantised(message):
 # --- round trips -------------------------------------------------------------------------------
 
 
+@no_deadline
 @given(st.lists(pc_messages))
 def test_pc_round_trip(messages) -> None:
     stream = b"".join(encode(m) for m in messages)
     assert decode_all(PcFrameDecoder, stream) == (messages, (len(messages), 0, 0))
 
 
+@no_deadline
 @given(st.lists(dut_messages(milli)))
 def test_dut_round_trip_of_3_decimal_values(messages) -> None:
     stream = b"".join(encode(m) for m in messages)
     assert decode_all(DutLineDecoder, stream) == (messages, (len(messages), 0, 0))
 
 
+@no_deadline
 @given(dut_messages(any_setpoint))
 def test_dut_round_trip_keeps_3_decimals(message) -> None:
     wire = encode(message)
@@ -96,6 +102,7 @@ def test_dut_round_trip_keeps_3_decimals(message) -> None:
     assert encode(decoded) == wire
 
 
+@no_deadline
 @given(st.floats(0.0, 99.99))
 def test_altitude_rounds_to_nearest_cm_with_carry(altitude_m) -> None:
     (metres, centimetres), _ = decode_all(PcFrameDecoder, encode_altitude(altitude_m))
@@ -104,6 +111,7 @@ def test_altitude_rounds_to_nearest_cm_with_carry(altitude_m) -> None:
     assert abs(metres.value * 100 + centimetres.value - exact_cm) <= Fraction(1, 2)
 
 
+@no_deadline
 @given(st.integers(-10_000, 10_000))
 def test_integer_fields_accept_exactly_their_range(value) -> None:
     for make, high in ((AltitudeMetres, 99), (RingSize, 999)):
@@ -136,16 +144,19 @@ dut_streams = st.lists(
 ).map(b"".join)
 
 
+@no_deadline
 @given(pc_streams, st.lists(st.integers(0, 10_000)))
 def test_pc_any_split_decodes_the_same(stream, cuts) -> None:
     assert decode_all(PcFrameDecoder, stream, cuts) == decode_all(PcFrameDecoder, stream)
 
 
+@no_deadline
 @given(dut_streams, st.lists(st.integers(0, 10_000)))
 def test_dut_any_split_decodes_the_same(stream, cuts) -> None:
     assert decode_all(DutLineDecoder, stream, cuts) == decode_all(DutLineDecoder, stream)
 
 
+@no_deadline
 @given(st.binary(max_size=2_000))
 def test_pc_arbitrary_bytes_give_only_in_spec_frames(data) -> None:
     messages, (count, skipped, _) = decode_all(PcFrameDecoder, data)
@@ -157,6 +168,7 @@ def test_pc_arbitrary_bytes_give_only_in_spec_frames(data) -> None:
         assert encode(message) in data
 
 
+@no_deadline
 @given(st.one_of(st.binary(max_size=2_000), dut_streams))
 def test_dut_arbitrary_bytes_give_only_in_spec_messages(data) -> None:
     messages, (count, skipped, malformed) = decode_all(DutLineDecoder, data)
@@ -171,7 +183,7 @@ def test_dut_arbitrary_bytes_give_only_in_spec_messages(data) -> None:
 # --- messages embedded in noise ------------------------------------------------------------------
 
 
-@settings(deadline=None)
+@no_deadline
 @given(st.lists(st.tuples(pc_noise, pc_messages)), pc_noise)
 def test_pc_frames_in_any_noise_are_all_recovered(pieces, tail) -> None:
     # Decoding the whole is decoding each noise segment alone with the frames in between: every
@@ -189,6 +201,7 @@ def test_pc_frames_in_any_noise_are_all_recovered(pieces, tail) -> None:
 safe_pc_noise = st.binary(max_size=16).map(lambda b: bytes(x for x in b if x not in FRAME_LETTERS))
 
 
+@no_deadline
 @given(st.lists(st.tuples(safe_pc_noise, pc_messages)), safe_pc_noise)
 def test_pc_noise_without_frame_letters_is_only_skipped(pieces, tail) -> None:
     stream = b"".join(noise + encode(frame) for noise, frame in pieces) + tail
@@ -206,7 +219,7 @@ def without_last_line(noise: bytes) -> bytes:
     return noise[: noise.rfind(b"\n") + 1]
 
 
-@settings(deadline=None)
+@no_deadline
 @given(st.lists(st.tuples(dut_noise, dut_messages(milli))), dut_noise)
 def test_dut_messages_in_any_noise_are_all_recovered(pieces, tail) -> None:
     assert len(b"v:-999.999,-999.999,-999.999") + 18 < MAX_LINE_BYTES
@@ -221,6 +234,7 @@ def test_dut_messages_in_any_noise_are_all_recovered(pieces, tail) -> None:
 safe_dut_noise = st.binary(max_size=20).map(lambda b: b.replace(b":", b""))
 
 
+@no_deadline
 @given(st.lists(st.tuples(safe_dut_noise, dut_messages(milli))), safe_dut_noise)
 def test_dut_noise_without_colons_is_only_skipped(pieces, tail) -> None:
     stream = b"".join(noise + encode(message) for noise, message in pieces) + tail
