@@ -94,7 +94,6 @@ class MavlinkEndpoint:
         self._link = link
         self._px4 = vehicle.personality.name == "px4"
         self._mav = mavlink2.MAVLink(link, srcSystem=system_id, srcComponent=component_id)
-        self._mav.robust_parsing = True
         self.system_id, self.component_id = system_id, component_id
         self.stats: Counter[str] = Counter()
         defaults = PX4_STREAM_RATES_HZ if self._px4 else ARDUPILOT_STREAM_RATES_HZ
@@ -154,8 +153,12 @@ class MavlinkEndpoint:
     # ------------------------------------------------------------------ inbound
     def poll(self) -> None:
         for datagram in self._link.receive_all():
+            # A datagram holds whole packets: a fresh parser keeps a truncated one from
+            # swallowing the next datagram's packets.
+            parser = mavlink2.MAVLink(None, self.system_id, self.component_id)
+            parser.robust_parsing = True
             try:
-                messages = self._mav.parse_buffer(datagram) or []
+                messages = parser.parse_buffer(datagram) or []
             except Exception:  # pymavlink raises bare MAVErrors on garbage: never fatal
                 self.stats["malformed"] += 1
                 logger.debug("undecodable datagram of %d bytes", len(datagram), exc_info=True)
