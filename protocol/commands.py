@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from protocol.capture import DIRECTIONS
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add this package's subcommands (each sets ``handler`` to a function of the namespace)."""
@@ -16,7 +18,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "skipped bytes and malformed frames.",
     )
     decode.add_argument(
-        "--from", dest="direction", choices=("pc", "dut"), required=True,
+        "--from", dest="direction", choices=DIRECTIONS, required=True,
         help="which side sent the bytes: pc (4-byte frames Am/Ac/C/S/T) or dut (c:data lines)",
     )
     decode.add_argument("file", metavar="FILE", help="capture file, or - for stdin")

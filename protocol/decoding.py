@@ -106,7 +106,7 @@ class PcFrameDecoder:
             position = start + 1
             while position < end and _fits(buffer[start:position], buffer[position]):
                 position += 1
-            if position == end:  # every byte so far fits: the rest is still to come
+            if position == size:  # every byte so far fits: the rest is still to come
                 self._pending = buffer[start:]
                 break
             # Skip only the letter: the fitting bytes after it are not letters and are skipped
