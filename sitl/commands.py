@@ -76,8 +76,12 @@ def _render(args: argparse.Namespace) -> int:
     camera = Camera(CameraParams(), World(params, seed=args.seed))
     pose = Pose.from_cli(args.x, args.y, args.alt, args.yaw, args.roll, args.pitch)
     frame = camera.render_gray(pose) if args.gray else camera.render(pose)
-    if not cv2.imwrite(args.out, frame):
-        raise OSError(f"could not write {args.out!r} (unknown image extension?)")
+    try:
+        written = cv2.imwrite(args.out, frame)
+    except cv2.error as exc:  # OpenCV raises for an extension it has no writer for
+        raise ValueError(f"cannot write {args.out!r}: use .png, .jpg, .bmp or .tif") from exc
+    if not written:
+        raise OSError(f"could not write {args.out!r}")
     truth = camera.ground_truth(pose)
     if truth is None:
         print(f"{args.out}: pad centre not in view")
