@@ -247,7 +247,9 @@ class PymavlinkFlightController(FlightController):
         system, component = self._target
         boot_ms = int(now * 1000) & 0xFFFFFFFF
         if isinstance(target, _VelocityTarget):
-            if now - target.given_s > self._setpoint_timeout_s:
+            moving = any((target.forward_m_s, target.right_m_s, target.down_m_s,
+                          target.yaw_rate_rad_s))
+            if moving and now - target.given_s > self._setpoint_timeout_s:
                 # fail closed: a setpoint nobody renewed is not repeated, the vehicle stops
                 if not self._stale_reported:
                     logger.warning("no new velocity setpoint for %.2f s: streaming zero velocity",
