@@ -104,22 +104,26 @@ def _run_campaign(args: argparse.Namespace) -> int:
 
     config = CampaignConfig(trials=args.trials, seed=args.seed, workers=args.workers,
                             rig=_rig_config(args))
-    successes = 0
-    bar = tqdm(total=config.trials, unit="trial", file=sys.stderr, dynamic_ncols=True,
-               desc="landings")
+    bars: list[tqdm] = []
 
-    def on_trial(row, done: int, total: int) -> None:
-        nonlocal successes
-        successes += row.succeeded
-        if bar.n == 0 and done > 1:
-            bar.update(done - 1)  # rows found on resume
+    def on_start(rows) -> None:
+        bar = tqdm(total=config.trials, initial=len(rows), unit="trial", file=sys.stderr,
+                   dynamic_ncols=True, desc="landings")
+        bar.successes = sum(r.succeeded for r in rows)
+        bars.append(bar)
+
+    def on_trial(row) -> None:
+        bar = bars[0]
+        bar.successes += row.succeeded
         bar.update(1)
-        bar.set_postfix(success=f"{successes}/{bar.n}")
+        bar.set_postfix(success=f"{bar.successes}/{bar.n}")
 
     try:
-        summary = run_campaign(args.out, config, resume=args.resume, on_trial=on_trial)
+        summary = run_campaign(args.out, config, resume=args.resume, on_start=on_start,
+                               on_trial=on_trial)
     finally:
-        bar.close()
+        for bar in bars:
+            bar.close()
     print(json.dumps(summary))
     print(f"report: {args.out / 'report.md'}", file=sys.stderr)
     return 0

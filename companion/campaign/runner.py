@@ -100,25 +100,27 @@ def prepare_directory(out: Path, config: CampaignConfig, resume: bool) -> float:
 
 
 def run_campaign(out: Path, config: CampaignConfig, *, resume: bool = False,
-                 on_trial: Callable[[TrialRow, int, int], None] | None = None) -> dict:
-    """Run (or resume) the campaign into ``out``; returns the summary. ``on_trial(row, done,
-    total)`` is called after each row is on disk (the CLI's progress bar)."""
+                 on_start: Callable[[list[TrialRow]], None] | None = None,
+                 on_trial: Callable[[TrialRow], None] | None = None) -> dict:
+    """Run (or resume) the campaign into ``out``; returns the summary. ``on_start(rows)`` gets
+    the rows already on disk once the folder is ready, ``on_trial(row)`` each new row once it is
+    on disk (the CLI's progress bar)."""
     wall_before = prepare_directory(out, config, resume)
     settings = {"trials": config.trials, "seed": config.seed, "rig": asdict(config.rig)}
-    done = {row.trial for row in read_rows(out)}
+    rows = read_rows(out)
+    if on_start:
+        on_start(rows)
+    done = {row.trial for row in rows}
     pending = [t for t in plan_trials(config) if t.trial not in done]
     started = time.monotonic()
-    finished = len(done)
 
     def record(task: TrialTask, result: LandingResult) -> None:
-        nonlocal finished
         write_trajectory(out, task.trial, result.trajectory)
         row = TrialRow.from_result(task.trial, task.seed, task.start, result)
         append_row(out, row)
-        finished += 1
         _write_meta(out, settings, wall_before + time.monotonic() - started)
         if on_trial:
-            on_trial(row, finished, config.trials)
+            on_trial(row)
 
     try:
         if config.workers == 1 or len(pending) <= 1:

@@ -1,0 +1,43 @@
+"""Bad arguments to land/campaign/report are one-line errors with exit code 2."""
+
+from pathlib import Path
+
+import pytest
+
+from companion.cli import main
+
+
+def _run(argv: list[str]) -> int:
+    try:
+        return main(argv)
+    except SystemExit as exc:  # argparse's own usage errors
+        return int(exc.code)
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["land", "--start", "1,2,3"], "X,Y,ALT,YAW"),
+    (["land", "--start", "0,0,0.2,0"], "altitude"),
+    (["land", "--fc", "udpin://127.0.0.1:14540", "--lockstep"], "built-in vehicle"),
+    (["campaign", "--trials", "0"], "--trials"),
+    (["campaign", "--workers", "x"], "--workers"),
+    (["report", "/nonexistent/dir"], "trials.csv"),
+])
+def test_bad_arguments_are_one_line_errors(argv: list[str], needle: str, capsys) -> None:
+    assert _run(argv) == 2
+    err = capsys.readouterr().err
+    assert needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_unwritable_out_is_a_one_line_error(tmp_path: Path, capsys) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert _run(["campaign", "--trials", "1", "--out", str(blocker / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot write" in err and len(err.strip().splitlines()) == 1
+
+
+def test_existing_out_is_never_overwritten(tmp_path: Path, capsys) -> None:
+    (tmp_path / "trials.csv").write_text("something precious\n")
+    assert _run(["campaign", "--trials", "1", "--out", str(tmp_path)]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert (tmp_path / "trials.csv").read_text() == "something precious\n"
