@@ -6,6 +6,7 @@ The vehicle's true pose (``vehicle.pose``) is the referee; the client only sees 
 from __future__ import annotations
 
 import math
+import socket
 
 import numpy as np
 import pytest
@@ -20,10 +21,10 @@ SimulatedVehicle = vehicle_module.SimulatedVehicle
 TICK_S = 0.01
 
 
-def open_pair(autopilot: str, seed: int = 3):
+def open_pair(autopilot: str, seed: int = 3, **options):
     vehicles = []
     clock = LockstepClock(lambda dt: vehicles[0].advance(dt), tick_s=TICK_S)
-    fc = open_flight_controller("udpin://127.0.0.1:0", clock)
+    fc = open_flight_controller("udpin://127.0.0.1:0", clock, **options)
     vehicle = SimulatedVehicle(autopilot=autopilot,
                                mavlink_url=f"udpout:127.0.0.1:{fc.local_port}", seed=seed)
     vehicle.open()
@@ -31,12 +32,23 @@ def open_pair(autopilot: str, seed: int = 3):
     return fc, vehicle
 
 
+@pytest.fixture
+def make_pair():
+    opened = []
+
+    def make(autopilot: str, **options):
+        opened.append(open_pair(autopilot, **options))
+        return opened[-1]
+
+    yield make
+    for fc, vehicle in opened:
+        fc.close()
+        vehicle.close()
+
+
 @pytest.fixture(params=["px4", "ardupilot"])
-def pair(request):
-    fc, vehicle = open_pair(request.param)
-    yield request.param, fc, vehicle
-    fc.close()
-    vehicle.close()
+def pair(request, make_pair):
+    return (request.param, *make_pair(request.param))
 
 
 def fly_for(fc: FlightController, seconds: float,
@@ -138,3 +150,64 @@ def test_refused_commands_raise_with_the_result_name(pair) -> None:
         fc.arm()
     assert (info.value.command, info.value.result) == ("COMPONENT_ARM_DISARM", "FAILED")
     assert fc.telemetry.mode == "GUIDED" and fc.telemetry.armed is False
+
+
+def airborne_in_offboard(fc: FlightController) -> None:
+    fc.connect(timeout_s=10)
+    fc.wait_ready(timeout_s=90)
+    fc.arm()
+    fc.takeoff(2.5)
+    fc.start_offboard()
+
+
+def test_a_setpoint_nobody_renews_is_not_replayed(pair) -> None:
+    _, fc, vehicle = pair
+    airborne_in_offboard(fc)
+    start = vehicle.pose.position_ned.copy()
+    fc.send_velocity_body(2.0, 0.0, 0.0, 0.0)  # then the DUT goes quiet; polling goes on
+    fly_for(fc, 5.0)
+    travelled = np.linalg.norm(vehicle.pose.position_ned[:2] - start[:2])
+    assert 0.5 < travelled < 4.0  # 1 s of setpoint_timeout at 2 m/s plus braking, not 10 m
+    assert np.linalg.norm(fc.telemetry.velocity_ned_m_s) < 0.2
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+@pytest.mark.parametrize("action, mode", [("hold", {"px4": "AUTO.LOITER", "ardupilot": "GUIDED"}),
+                                          ("land", {"px4": "AUTO.LAND", "ardupilot": "LAND"})])
+def test_fail_safe_inside_a_with_block(autopilot: str, action: str, mode: dict,
+                                       make_pair) -> None:
+    fc, vehicle = make_pair(autopilot, fail_safe_action=action)
+    with pytest.raises(RuntimeError, match="session bug"):
+        with fc:
+            airborne_in_offboard(fc)
+            fly_for(fc, 1.0, (1.5, 0.5, 0.0, 0.3))
+            raise RuntimeError("session bug")
+    assert fc.telemetry.mode == mode[autopilot]
+    # the link is closed now; the vehicle carries on alone and must not fly away
+    where = vehicle.pose.position_ned.copy()
+    for _ in range(500):
+        vehicle.advance(TICK_S)
+    assert np.linalg.norm(vehicle.pose.position_ned[:2] - where[:2]) < 1.5
+    if action == "land":
+        for _ in range(1500):
+            vehicle.advance(TICK_S)
+        assert vehicle.pose.altitude_m == pytest.approx(0.0, abs=0.15)
+
+
+def test_udpout_to_a_listening_vehicle() -> None:
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    vehicle = SimulatedVehicle(autopilot="px4", mavlink_url=f"udpin:127.0.0.1:{port}", seed=1)
+    vehicle.open()
+    fc = open_flight_controller(f"udpout://127.0.0.1:{port}",
+                                LockstepClock(vehicle.advance, tick_s=TICK_S))
+    try:
+        fc.connect(timeout_s=5)  # our HEARTBEAT makes the vehicle answer
+        fc.wait_ready(timeout_s=30)
+        fc.arm()
+        assert fc.telemetry.armed and fc.local_port
+    finally:
+        fc.close()
+        vehicle.close()
