@@ -28,19 +28,27 @@ def run_sitl(args: argparse.Namespace) -> int:
     import signal
     import threading
 
-    from sitl.vehicle import SimulatedVehicle
-
     if args.duration is not None and not args.duration > 0:
         raise ValueError(f"--duration must be > 0, got {args.duration}")
     if not args.speed_factor > 0:
         raise ValueError(f"--speed-factor must be > 0, got {args.speed_factor}")
     stop = threading.Event()
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    on_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, lambda *_: stop.set()) if on_main_thread else None
     if args.duration is not None:
         timer = threading.Timer(args.duration, stop.set)
         timer.daemon = True
         timer.start()
+    try:
+        return _run(args, stop)
+    finally:
+        if on_main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run(args: argparse.Namespace, stop) -> int:
+    from sitl.vehicle import SimulatedVehicle
+
     with SimulatedVehicle(autopilot=args.autopilot, mavlink_url=args.mavlink,
                           seed=args.seed) as vehicle:
         host, port = vehicle.mavlink_local_address

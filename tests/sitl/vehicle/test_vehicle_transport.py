@@ -1,0 +1,63 @@
+"""MAVLink URLs and the UDP link."""
+
+from __future__ import annotations
+
+import socket
+
+import pytest
+
+from conftest import free_udp_port
+from sitl.vehicle import SimulatedVehicle
+from sitl.vehicle.errors import VehicleConfigError
+from sitl.vehicle.transport import LinkAddress, UdpLink, parse_link_url
+
+
+@pytest.mark.parametrize("url, expected", [
+    ("udpout:127.0.0.1:14540", LinkAddress("udpout", "127.0.0.1", 14540)),
+    ("udpout://127.0.0.1:14550", LinkAddress("udpout", "127.0.0.1", 14550)),
+    ("udpin:0.0.0.0:14560", LinkAddress("udpin", "0.0.0.0", 14560)),
+])
+def test_urls_parse(url, expected):
+    assert parse_link_url(url) == expected
+
+
+@pytest.mark.parametrize("url", ["tcp:127.0.0.1:5760", "udpout:localhost:14540",
+                                 "udpout:127.0.0.1", "udpout:127.0.0.1:0",
+                                 "udpin:127.0.0.1:70000", "serial:/dev/ttyUSB0"])
+def test_bad_urls_give_a_one_line_error(url):
+    with pytest.raises(VehicleConfigError, match="MAVLink URL"):
+        parse_link_url(url)
+    with pytest.raises(ValueError):  # the CLI maps ValueError to a one-line error
+        SimulatedVehicle(mavlink_url=url)
+
+
+def test_udpout_binds_loopback_and_udpin_answers_the_last_sender():
+    out = UdpLink(parse_link_url(f"udpout:127.0.0.1:{free_udp_port()}"))
+    assert out.local_address[0] == "127.0.0.1"
+    out.write(b"nobody listens")  # an unreachable port is not an error
+    out.close()
+    port = free_udp_port()
+    link = UdpLink(parse_link_url(f"udpin:127.0.0.1:{port}"))
+    link.write(b"before anyone spoke")  # dropped: no peer yet
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as peer:
+        peer.bind(("127.0.0.1", 0))
+        peer.settimeout(1.0)
+        peer.sendto(b"hello", ("127.0.0.1", port))
+        for _ in range(100):
+            if got := link.receive_all():
+                break
+        assert got == [b"hello"]
+        link.write(b"reply")
+        assert peer.recvfrom(100)[0] == b"reply"
+    link.close()
+
+
+def test_advance_before_open_is_refused_but_no_link_needs_no_open():
+    vehicle = SimulatedVehicle(mavlink_url=f"udpout:127.0.0.1:{free_udp_port()}")
+    with pytest.raises(RuntimeError, match="open"):
+        vehicle.advance(0.1)
+    offline = SimulatedVehicle(mavlink_url=None)
+    offline.advance(0.1)
+    assert offline.time_s == pytest.approx(0.1)
+    with pytest.raises(ValueError):
+        offline.advance(float("nan"))
