@@ -7,7 +7,7 @@ streams only HEARTBEAT until SET_MESSAGE_INTERVAL or REQUEST_DATA_STREAM asks. M
 unknown and unhandled messages are counted in ``stats`` and otherwise ignored.
 
 The endpoint reads the vehicle through a small surface (``time_s``, ``commander``, ``params``,
-``personality``, ``estimated_position_ned``, ``estimated_velocity_ned``, ``attitude_quaternion``,
+``personality``, ``rangefinder_params``, ``estimated_position_ned``, ``estimated_velocity_ned``, ``attitude_quaternion``,
 ``body_rates``, ``attitude_euler``, ``pose``, ``range_m``, ``on_ground``).
 """
 
@@ -24,7 +24,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from sitl.vehicle.commander import Result
 from sitl.vehicle.personality import px4_custom_mode
-from sitl.vehicle.range_sensor import MAX_RANGE_M, MIN_RANGE_M, distance_sensor_cm
+from sitl.vehicle.range_sensor import distance_sensor_cm
 from sitl.vehicle.setpoints import resolve_target
 from sitl.vehicle.transport import UdpLink
 
@@ -399,8 +399,9 @@ class MavlinkEndpoint:
         v = self._v
         current = distance_sensor_cm(v.range_m(), ever_airborne=v.commander.ever_airborne,
                                      on_ground=v.on_ground, px4_quirks=self._px4)
-        self._mav.distance_sensor_send(self._boot_ms(), int(MIN_RANGE_M * 100),
-                                       int(MAX_RANGE_M * 100), current,
+        limits = v.rangefinder_params
+        self._mav.distance_sensor_send(self._boot_ms(), int(round(limits.min_m * 100)),
+                                       int(round(limits.max_m * 100)), current,
                                        mavlink2.MAV_DISTANCE_SENSOR_LASER, 0,
                                        mavlink2.MAV_SENSOR_ROTATION_PITCH_270, 255)
 

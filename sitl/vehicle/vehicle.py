@@ -29,7 +29,8 @@ from sitl.vehicle.dynamics import Multirotor, euler_from_quaternion
 from sitl.vehicle.errors import VehicleConfigError, VehicleStateError
 from sitl.vehicle.params import VehicleParams
 from sitl.vehicle.personality import personality_named
-from sitl.vehicle.range_sensor import measure_range_m
+from sitl.rangefinder import Rangefinder, RangefinderParams
+from sitl.vehicle.range_sensor import PX4_SIH_RANGEFINDER
 from sitl.vehicle.transport import UdpLink, parse_link_url
 
 logger = logging.getLogger(__name__)
@@ -37,6 +38,7 @@ logger = logging.getLogger(__name__)
 _IDLE_FRACTION = 0.05       # motor thrust (of max) when armed on the ground: spinning, not lifting
 _CLIMB_INTENT_MPS = 0.3     # a landed vehicle leaves idle when asked to climb faster than this
 _MAX_REALTIME_LAG_S = 0.5   # real-time loop: drop simulated time rather than burst to catch up
+_RANGEFINDER_RATE_HZ = 10.0  # sampled on simulated time, so readings replay whoever asks
 
 
 class SimulatedVehicle:
@@ -45,13 +47,16 @@ class SimulatedVehicle:
     def __init__(self, params: VehicleParams | None = None, *, autopilot: str = "px4",
                  mavlink_url: str | None = "udpout:127.0.0.1:14540", seed: int = 0,
                  home: Pose | None = None,
-                 stream_rates_hz: Mapping[str, float] | None = None) -> None:
+                 stream_rates_hz: Mapping[str, float] | None = None,
+                 rangefinder: RangefinderParams | None = None) -> None:
         self.params = params or VehicleParams()
+        self.rangefinder_params = rangefinder or PX4_SIH_RANGEFINDER
         self.personality = personality_named(autopilot)
         self._link_address = parse_link_url(mavlink_url) if mavlink_url is not None else None
         self._stream_rates = dict(stream_rates_hz or {})
         self._seed = int(seed)
         self._h = 1.0 / self.params.physics_rate_hz
+        self._range_every = max(1, round(self.params.physics_rate_hz / _RANGEFINDER_RATE_HZ))
         self._alpha = 1.0 - math.exp(-self._h / self.params.motor_time_constant_s)
         self._body = Multirotor(self.params)
         self._controller = Controller(self.params)
@@ -103,6 +108,8 @@ class SimulatedVehicle:
         self._vel_drift = GaussMarkov3(par.velocity_drift_sigma_mps,
                                        par.velocity_drift_time_constant_s, self._h, rng)
         self._pos_drift = [0.0, 0.0, 0.0]
+        self._rangefinder = Rangefinder(self.rangefinder_params, seed=rng)
+        self._range: float | None = None
         self._body.reset(home.north_m, home.east_m, home.yaw_rad)
         self._controller.reset(home.yaw_rad)
         self.commander.reset()
@@ -185,8 +192,8 @@ class SimulatedVehicle:
         return self._link.local_address if self._link is not None else None
 
     def range_m(self) -> float | None:
-        """What the downward rangefinder reads now (metres; None out of range)."""
-        return measure_range_m(self.pose)
+        """The downward rangefinder's latest reading (metres; None when invalid), 10 Hz."""
+        return self._range
 
     # ------------------------------------------------------------------ time
     def advance(self, dt_s: float) -> None:
@@ -258,3 +265,5 @@ class SimulatedVehicle:
         w = par.wind_ned_mps
         body.step(h, cmds, [w[0] + g[0], w[1] + g[1], w[2] + g[2]], self._alpha)
         self._steps += 1
+        if self._steps % self._range_every == 0:
+            self._range = self._rangefinder.measure(self.pose)

@@ -91,7 +91,13 @@ def test_px4_land_descends_at_mpc_land_speed(px4):
     px4.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     px4.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, v.params.home_alt_amsl_m + 4.0)
     px4.run_until(lambda: v.mode == "AUTO.LOITER", 10.0)
-    px4.run(1.0)
+    got = px4.run(1.0)
+    # The downward rangefinder (mounted 0.1 m below the centre of mass) sees the ground.
+    readings = [m for m in got if m.get_type() == "DISTANCE_SENSOR"]
+    assert len(readings) == 10 and readings[-1].max_distance == 10000
+    expected_cm = (v.pose.altitude_m - v.rangefinder_params.mount_down_m) * 100
+    valid = [m.current_distance for m in readings if m.current_distance < 65000]
+    assert len(valid) >= 8 and all(abs(d - expected_cm) < 20 for d in valid)
     px4.command(M.MAV_CMD_NAV_LAND)
     px4.run(1.5)
     speeds = []
