@@ -211,6 +211,15 @@ class PtyPair:
                 _log.error("pty relay %s <-> %s stopped: %s", self.pc_path, self.dut_path, exc)
                 return
 
+    def inject(self, to: str, data: bytes) -> None:
+        """Put ``data`` on the line as if it arrived at ``to`` ("pc" or "dut"): line noise for
+        fault tests. It may land between the bytes the relay forwards, as real noise does."""
+        if to not in ("pc", "dut"):
+            raise ValueError(f"inject to 'pc' or 'dut', got {to!r}")
+        if self._closed:
+            raise LinkError("the pty pair is closed", self.pc_path if to == "pc" else self.dut_path)
+        os.write(self._masters[0 if to == "pc" else 1], data)
+
     def _close_fds(self) -> None:
         for fd in self._fds:
             os.close(fd)

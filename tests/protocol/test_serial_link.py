@@ -251,3 +251,16 @@ def test_io_on_a_closed_link_is_a_link_error() -> None:
             link.fileno()
         with pytest.raises(LinkError, match="read failed"):
             link.read(0.1)
+
+
+def test_injected_noise_reaches_only_the_chosen_end_and_is_skipped() -> None:
+    with PtyPair() as pair, SerialLink.open(pair.pc_path) as pc, \
+            SerialLink.open(pair.dut_path) as dut:
+        pair.inject("pc", b"\x00\xffgarbage\n")
+        dut.write(encode(TriggerAck(True)))
+        decoder = DutLineDecoder()
+        assert read_until(pc, decoder, 1) == [TriggerAck(True)]
+        assert decoder.skipped_bytes > 0
+        assert dut.read(0.1) == b""
+        with pytest.raises(ValueError, match="inject"):
+            pair.inject("board", b"x")
