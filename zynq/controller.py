@@ -63,12 +63,16 @@ class ControllerConfig:
     # "body": the altitude is the centre of mass's, the camera is camera_down_m lower.
     altitude_reference: Literal["camera", "body"] = "camera"
     # Gains, named as in the paper.
-    k1_xy: float = 0.8              # 1/s: horizontal speed per metre of error
+    k1_xy: float = 1.2              # 1/s: horizontal speed per metre of error, at most ...
+    k1_height_m_s: float = 2.5      # ... and at most this / camera height (tilt coupling, below)
     k2_z: float = 0.5               # 1/s: descent speed per metre above H_L
     k3_yaw: float = 1.5             # 1/s: yaw rate (rad/s) per radian of heading error
-    ki_xy: float = 0.15             # 1/s^2: integral of the error, against velocity bias/drift
+    # Integral against velocity bias (autopilot drift): gain ki_ratio * K1^2, so the PI keeps
+    # the same damping at every K1 (0.25: zeta ~1 without lag); only near the pad and the
+    # heading, bounded.
+    ki_ratio: float = 0.25
     integral_limit_m_s: float = 0.3  # bound of the integral's contribution
-    integral_zone_m: float = 0.5    # integrate only this close to the pad ...
+    integral_zone_per_m: float = 0.15  # integrate within this * camera height of the pad ...
     integral_zone_rad: float = 0.2  # ... and this close to the heading (no windup while turning)
     # Descent profile.
     descent_min_m_s: float = 0.4    # speed at H_L (PX4 lands at 0.7 m/s after `l:`)
@@ -79,12 +83,17 @@ class ControllerConfig:
     max_yaw_rate_deg_s: float = 60.0
     max_accel_m_s2: float = 1.0     # rate limit of the velocity command (tilt of the view)
     # Windows.
-    align_window_m: float = 0.10    # |position error| to start (and keep full speed of) descent
+    align_window_m: float = 0.10    # |position error| to start (and keep full speed of) descent,
+    align_window_per_m: float = 0.05  # or this * camera height if larger (0.5 m at 10 m)
     align_window_rad: float = 0.05  # |heading error| likewise
     dwell_s: float = 1.0            # both inside the window for this long before descending
     descent_stop_factor: float = 3.0  # descent speed falls to 0 at this many windows of error
     land_window_m: float = 0.05     # at H_L, `land` only inside this ...
-    land_window_rad: float = 0.03   # ... and this
+    land_window_rad: float = 0.03   # ... and this, ...
+    land_max_speed_m_s: float = 0.05  # ... and while the pad moves slower than this in the image
+    rate_filter_s: float = 0.2      # time constant of that speed estimate
+    land_dwell_s: float = 0.3       # all of these for this long (tilt can mask a passing drift)
+    land_window_relax_s: float = 4.0  # window and speed limit grow by themselves every this long at H_L
     # Pad lost.
     lost_timeout_s: float = 2.0     # hold this long, then abandon descent and climb
     lost_climb_m_s: float = 0.3
@@ -93,12 +102,13 @@ class ControllerConfig:
     altitude_filter: AltitudeFilterConfig = field(default_factory=AltitudeFilterConfig)
 
     def __post_init__(self) -> None:
-        positive = ("focal_px", "k1_xy", "k2_z", "k3_yaw", "descent_max_m_s", "land_altitude_m",
+        positive = ("focal_px", "k1_xy", "k1_height_m_s", "k2_z", "k3_yaw", "descent_max_m_s", "land_altitude_m",
                     "max_xy_m_s", "max_yaw_rate_deg_s", "max_accel_m_s2", "align_window_m",
-                    "align_window_rad", "land_window_m", "land_window_rad", "lost_climb_ceiling_m",
+                    "align_window_rad", "land_window_m", "land_window_rad",
+                    "land_max_speed_m_s", "rate_filter_s", "land_window_relax_s", "lost_climb_ceiling_m",
                     "max_dt_s")
-        non_negative = ("camera_forward_m", "camera_down_m", "ki_xy", "integral_limit_m_s",
-                        "integral_zone_m", "integral_zone_rad", "descent_min_m_s", "dwell_s",
+        non_negative = ("camera_forward_m", "camera_down_m", "ki_ratio", "integral_limit_m_s",
+                        "integral_zone_per_m", "align_window_per_m", "integral_zone_rad", "descent_min_m_s", "dwell_s", "land_dwell_s",
                         "lost_timeout_s", "lost_climb_m_s")
         for name in positive:
             value = getattr(self, name)
@@ -168,7 +178,7 @@ class LandingController:
 
     @property
     def last_error(self) -> PadError | None:
-        """The pad error of the last update that saw the pad, for logs and the overlay."""
+        """The pad error of the last update (None while the pad is lost), for logs and the overlay."""
         return self._error
 
     @property
@@ -182,11 +192,13 @@ class LandingController:
         self._stage = ALIGN
         self._t_last: float | None = None
         self._inside_since: float | None = None
+        self._at_h_l_since: float | None = None
         self._lost_since: float | None = None
         self._integral = (0.0, 0.0)
         self._command = (0.0, 0.0, 0.0)
         self._last_heading = 0.0
         self._error: PadError | None = None
+        self._error_rate = (0.0, 0.0)      # low-passed d(error)/dt, m/s, body frame
         self._estimate: AltitudeEstimate | None = None
 
     def update(self, measurement: PadMeasurement | None, altitude_m: float | None,
@@ -214,66 +226,102 @@ class LandingController:
             self._inside_since = None
             return self._output((0.0, 0.0, 0.0), 0.0, dt)
 
-        camera_h = estimate.altitude_m - (cfg.camera_down_m if cfg.altitude_reference == "body"
-                                          else 0.0)
-        error = pad_error(measurement, max(camera_h, 0.05), cfg)
+        camera_h = max(0.05, estimate.altitude_m - (
+            cfg.camera_down_m if cfg.altitude_reference == "body" else 0.0))
+        error = pad_error(measurement, camera_h, cfg)
         error = PadError(error.forward_m, error.right_m, self._unflip(error.heading_rad))
+        self._track_rate(error, dt)
         self._error = error
-        vx, vy = self._horizontal(error, dt)
+        vx, vy = self._horizontal(error, camera_h, dt)
         yaw_rate = math.degrees(cfg.k3_yaw * error.heading_rad)
 
-        inside = (error.distance_m <= cfg.align_window_m
-                  and abs(error.heading_rad) <= cfg.align_window_rad)
+        window_m = max(cfg.align_window_m, cfg.align_window_per_m * camera_h)
+        inside = error.distance_m <= window_m and abs(error.heading_rad) <= cfg.align_window_rad
         if self._stage == ALIGN:
-            self._dwell(inside, t_s)
+            if self._dwelled(inside, t_s, cfg.dwell_s):
+                logger.info("aligned for %.2f s: descending", cfg.dwell_s)
+                self._stage = DESCEND
+                self._inside_since = None
             return self._output((vx, vy, 0.0), yaw_rate, dt)
 
-        if (estimate.measured and estimate.altitude_m <= cfg.land_altitude_m
-                and error.distance_m <= cfg.land_window_m
-                and abs(error.heading_rad) <= cfg.land_window_rad):
+        # Reaching H_L (on a fresh reading only, never on a coasted altitude) is latched: the
+        # vehicle then holds about H_L, and noise around it must not restart the land dwell.
+        if (self._at_h_l_since is None and estimate.measured
+                and estimate.altitude_m <= cfg.land_altitude_m):
+            self._at_h_l_since = t_s
+        relax = self._land_relax(t_s)
+        at_rest = (self._at_h_l_since is not None
+                   and error.distance_m <= cfg.land_window_m * relax
+                   and abs(error.heading_rad) <= cfg.land_window_rad
+                   and math.hypot(*self._error_rate) <= cfg.land_max_speed_m_s * relax)
+        if self._dwelled(at_rest, t_s, cfg.land_dwell_s):
             logger.info("land at %.2f m: error %.3f m, %.4f rad", estimate.altitude_m,
                         error.distance_m, error.heading_rad)
             self._stage = LANDED
             self._command = (0.0, 0.0, 0.0)
             return ControlCommand(0.0, 0.0, 0.0, 0.0, True)
-        return self._output((vx, vy, self._descent_speed(estimate.altitude_m, error)), yaw_rate, dt)
+        vz = self._descent_speed(estimate.altitude_m, error, window_m)
+        return self._output((vx, vy, vz), yaw_rate, dt)
 
     # -- the laws ---------------------------------------------------------------------------
 
-    def _horizontal(self, error: PadError, dt: float) -> tuple[float, float]:
+    def _horizontal(self, error: PadError, camera_h: float, dt: float) -> tuple[float, float]:
+        """PI on the body-frame error, K1 falling with height (see docs/controller.md)."""
         cfg = self._config
+        k1 = min(cfg.k1_xy, cfg.k1_height_m_s / camera_h)
+        ki = cfg.ki_ratio * k1 * k1
         ix, iy = self._integral
-        if (error.distance_m <= cfg.integral_zone_m
+        if (error.distance_m <= cfg.integral_zone_per_m * camera_h
                 and abs(error.heading_rad) <= cfg.integral_zone_rad):
-            ix, iy = _clamp_norm(ix + cfg.ki_xy * error.forward_m * dt,
-                                 iy + cfg.ki_xy * error.right_m * dt, cfg.integral_limit_m_s)
+            ix, iy = _clamp_norm(ix + ki * error.forward_m * dt,
+                                 iy + ki * error.right_m * dt, cfg.integral_limit_m_s)
             self._integral = (ix, iy)
-        return (cfg.k1_xy * error.forward_m + ix, cfg.k1_xy * error.right_m + iy)
+        return (k1 * error.forward_m + ix, k1 * error.right_m + iy)
 
-    def _descent_speed(self, altitude_m: float, error: PadError) -> float:
+    def _descent_speed(self, altitude_m: float, error: PadError, window_m: float) -> float:
         """Down speed: K2 * (h - H_L) + v_min, clamped, scaled down as the errors leave the window."""
         cfg = self._config
         above = altitude_m - cfg.land_altitude_m
         if above <= 0.0:
-            return 0.0          # at H_L but outside the land window: hover and correct
+            # At H_L but not yet inside the land window: hold H_L (climb back gently if the
+            # descent overshot, since just below it the pad's rectangle leaves the view).
+            return cfg.k2_z * above
         speed = min(cfg.k2_z * above + cfg.descent_min_m_s, cfg.descent_max_m_s)
-        return speed * min(_taper(error.distance_m, cfg.align_window_m, cfg.descent_stop_factor),
+        return speed * min(_taper(error.distance_m, window_m, cfg.descent_stop_factor),
                            _taper(abs(error.heading_rad), cfg.align_window_rad,
                                   cfg.descent_stop_factor))
 
-    def _dwell(self, inside: bool, t_s: float) -> None:
+    def _land_relax(self, t_s: float) -> float:
+        """How much the land window and speed limit have widened: the longer the vehicle hovers
+        at H_L the more (drift can keep a vehicle just outside a fixed window forever, and a
+        slightly wider handover beats none)."""
+        waited = 0.0 if self._at_h_l_since is None else t_s - self._at_h_l_since
+        return 1.0 + waited / self._config.land_window_relax_s
+
+    def _dwelled(self, inside: bool, t_s: float, dwell_s: float) -> bool:
+        """Whether ``inside`` has held without a break for ``dwell_s``."""
         if not inside:
             self._inside_since = None
-            return
+            return False
         if self._inside_since is None:
             self._inside_since = t_s
-        if t_s - self._inside_since >= self._config.dwell_s:
-            logger.info("aligned for %.2f s: descending", t_s - self._inside_since)
-            self._stage = DESCEND
+        return t_s - self._inside_since >= dwell_s
+
+    def _track_rate(self, error: PadError, dt: float) -> None:
+        """How fast the pad moves relative to the centre of mass: the handover must be at rest."""
+        previous = self._error
+        if previous is None or dt <= 0:
+            return
+        gain = dt / (self._config.rate_filter_s + dt)
+        rx, ry = self._error_rate
+        self._error_rate = (rx + gain * ((error.forward_m - previous.forward_m) / dt - rx),
+                            ry + gain * ((error.right_m - previous.right_m) / dt - ry))
 
     def _pad_lost(self, estimate: AltitudeEstimate | None, t_s: float, dt: float) -> ControlCommand:
         cfg = self._config
         self._inside_since = None
+        self._error = None
+        self._error_rate = (0.0, 0.0)
         if self._lost_since is None:
             self._lost_since = t_s
             logger.info("pad lost at t=%.2f s (stage %s): holding", t_s, self._stage)
@@ -283,6 +331,7 @@ class LandingController:
                 logger.info("pad lost for %.1f s: descent abandoned, climbing to look for it",
                             t_s - self._lost_since)
                 self._stage = ALIGN
+                self._at_h_l_since = None
             if estimate is not None and estimate.altitude_m < cfg.lost_climb_ceiling_m:
                 vz = -cfg.lost_climb_m_s
         return self._output((0.0, 0.0, vz), 0.0, dt)

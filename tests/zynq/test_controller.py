@@ -12,13 +12,22 @@ from zynq.measurement import PadMeasurement
 
 DT = 0.05
 # No rate limit, no integral: the P laws as they are.
-RAW = ControllerConfig(max_accel_m_s2=1e9, ki_xy=0.0)
+RAW = ControllerConfig(max_accel_m_s2=1e9, ki_ratio=0.0)
 
 
 def centred(altitude_m: float, cfg: ControllerConfig = RAW, x_px: float = 0.0,
             theta_rad: float = 0.0, dy_px: float = 0.0) -> PadMeasurement:
     """What a vehicle whose centre of mass is over the pad sees (the pad below the image centre)."""
     return PadMeasurement(x_px, cfg.camera_forward_m * cfg.focal_px / altitude_m + dy_px, theta_rad)
+
+
+def k1(h: float, cfg: ControllerConfig = RAW) -> float:
+    """The documented gain schedule: K1 = min(k1_xy, k1_height_m_s / camera height)."""
+    return min(cfg.k1_xy, cfg.k1_height_m_s / h)
+
+
+def window(h: float, cfg: ControllerConfig = RAW) -> float:
+    return max(cfg.align_window_m, cfg.align_window_per_m * h)
 
 
 def once(cfg: ControllerConfig, measurement, altitude) -> ControlCommand:
@@ -51,7 +60,7 @@ def test_pad_at_the_image_centre_is_half_a_metre_ahead():
     err = pad_error(PadMeasurement(0.0, 0.0, 0.0), 5.0, RAW)
     assert err.forward_m == pytest.approx(0.5) and err.right_m == pytest.approx(0.0)
     cmd = once(RAW, PadMeasurement(0.0, 0.0, 0.0), 5.0)
-    assert cmd.vx_m_s == pytest.approx(RAW.k1_xy * 0.5)
+    assert cmd.vx_m_s == pytest.approx(k1(5.0) * 0.5)
 
 
 @pytest.mark.parametrize("altitude", [3.0, 8.0])
@@ -86,7 +95,16 @@ def test_p_law_is_proportional():
     h = 5.0
     one = once(RAW, centred(h, x_px=40.0), h).vy_m_s
     two = once(RAW, centred(h, x_px=80.0), h).vy_m_s
-    assert two == pytest.approx(2 * one) and one == pytest.approx(RAW.k1_xy * 40 * h / 640)
+    assert two == pytest.approx(2 * one) and one == pytest.approx(k1(h) * 40 * h / 640)
+
+
+def test_gain_falls_with_height_so_the_speed_follows_the_angle_not_the_metres():
+    # Same angular error (same pixels) high up and low down: the same speed once K1 ~ 1/h.
+    high = once(RAW, centred(10.0, x_px=40.0), 10.0).vy_m_s
+    mid = once(RAW, centred(5.0, x_px=40.0), 5.0).vy_m_s
+    assert high == pytest.approx(mid) == pytest.approx(RAW.k1_height_m_s * 40 / 640)
+    low = once(RAW, centred(1.5, x_px=40.0), 1.5).vy_m_s
+    assert low == pytest.approx(RAW.k1_xy * 40 * 1.5 / 640) and low < mid
 
 
 # -- clamps and rate limit ----------------------------------------------------------------------
@@ -101,7 +119,7 @@ def test_outputs_are_clamped():
 
 
 def test_velocity_command_changes_no_faster_than_max_accel():
-    cfg = ControllerConfig(max_accel_m_s2=1.0, ki_xy=0.0)
+    cfg = ControllerConfig(max_accel_m_s2=1.0, ki_ratio=0.0)
     ctrl = LandingController(cfg)
     far = PadMeasurement(600.0, 0.0, 0.0)
     speeds = [math.hypot(c.vx_m_s, c.vy_m_s)
@@ -128,7 +146,7 @@ def test_descent_starts_only_after_the_dwell_inside_the_window():
 
 
 @pytest.mark.parametrize("off", [
-    {"x_px": 30.0},             # 0.28 m off at 6 m: outside the 0.10 m window
+    {"x_px": 40.0},             # 0.375 m off at 6 m: outside the 0.3 m window
     {"theta_rad": 0.08},        # heading not converged: the paper's weakness
 ])
 def test_no_descent_while_outside_the_window(off):
@@ -165,7 +183,7 @@ def test_descent_law_is_faster_high_up_and_gentle_at_h_l():
 
 def test_descent_slows_and_stops_as_the_error_grows_but_keeps_correcting():
     ctrl, t = descending()
-    window_px = RAW.align_window_m * RAW.focal_px / 6.0
+    window_px = window(6.0) * RAW.focal_px / 6.0
     vz = [ctrl.update(centred(6.0, x_px=k * window_px), 6.0, t + i * DT).vz_m_s
           for i, k in enumerate((0.5, 2.0, 3.5))]
     assert vz[0] > vz[1] > vz[2] == 0.0
@@ -188,11 +206,13 @@ def test_land_at_h_l_when_centred_and_latched_until_reset():
     cmd, t = descend_to(ctrl, t, 6.0, 2.05)
     assert not cmd.land and cmd.vz_m_s > 0
     cmd, t = descend_to(ctrl, t, 2.05, 1.95)
+    assert not cmd.land                              # at rest for land_dwell_s first
+    cmd, t = run(ctrl, centred(1.95), 1.95, RAW.land_dwell_s + 0.6, t)
     assert cmd == ControlCommand(0.0, 0.0, 0.0, 0.0, True) and ctrl.stage == "landed"
     assert ctrl.altitude.altitude_m <= RAW.land_altitude_m
-    assert ctrl.update(None, None, t + 2 * DT).land
+    assert ctrl.update(None, None, t + DT).land
     ctrl.reset()
-    assert ctrl.stage == "align" and not ctrl.update(centred(1.98), 1.98, t + 3 * DT).land
+    assert ctrl.stage == "align" and not ctrl.update(centred(1.98), 1.98, t + 2 * DT).land
 
 
 def test_at_h_l_but_off_centre_hovers_and_corrects_instead_of_landing():
@@ -200,9 +220,33 @@ def test_at_h_l_but_off_centre_hovers_and_corrects_instead_of_landing():
     _, t = descend_to(ctrl, t, 6.0, 1.95, theta_rad=0.1)
     window_px = RAW.land_window_m * RAW.focal_px / 1.95
     cmd = ctrl.update(centred(1.95, x_px=2 * window_px), 1.95, t)
-    assert not cmd.land and cmd.vz_m_s == 0.0 and cmd.vy_m_s > 0
+    # Holds H_L: climbs back the few centimetres the descent overshot, corrects sideways.
+    assert not cmd.land and -0.1 < cmd.vz_m_s < 0.0 and cmd.vy_m_s > 0
     cmd = ctrl.update(centred(1.95, theta_rad=2 * RAW.land_window_rad), 1.95, t + DT)
     assert not cmd.land and cmd.yaw_rate_deg_s > 0
+
+
+def test_no_land_while_the_pad_still_moves_in_the_image():
+    ctrl, t = descending()
+    _, t = descend_to(ctrl, t, 6.0, 2.05)
+    # Drifting through the land window at 0.2 m/s: inside it, but not at rest.
+    for i in range(10):
+        x_px = (-0.04 + 0.01 * i) * RAW.focal_px / 1.95
+        cmd = ctrl.update(centred(1.95, x_px=x_px), 1.95, t + i * DT)
+        assert not cmd.land
+    cmd, _ = run(ctrl, centred(1.95), 1.95, 1.0, t + 10 * DT)
+    assert cmd.land
+
+
+def test_the_land_window_widens_while_hovering_at_h_l():
+    ctrl, t = descending()
+    _, t = descend_to(ctrl, t, 6.0, 1.95)
+    off = centred(1.95, x_px=0.08 * RAW.focal_px / 1.95)      # 8 cm off, held there by drift
+    cmd, t = run(ctrl, off, 1.95, 1.0, t)
+    assert not cmd.land
+    # After (0.08 / 0.05 - 1) * relax_s the window has grown to 8 cm: land.
+    cmd, _ = run(ctrl, off, 1.95, 0.6 * RAW.land_window_relax_s + RAW.land_dwell_s, t)
+    assert cmd.land
 
 
 @pytest.mark.parametrize("bad", [0.0, 0.5, 1.0, 655.35, None, float("nan")])
@@ -263,8 +307,9 @@ def test_integral_builds_up_only_near_the_pad_and_is_bounded():
     later, _ = run(ctrl, near, 5.0, 3.0, 2 * DT)
     assert later.vy_m_s > first
     much_later, _ = run(ctrl, near, 5.0, 60.0, 5.0)
-    p_part = cfg.k1_xy * near.x_px * 5.0 / cfg.focal_px
-    assert first == pytest.approx(p_part + cfg.ki_xy * p_part / cfg.k1_xy * DT)
+    gain = k1(5.0, cfg)
+    p_part = gain * near.x_px * 5.0 / cfg.focal_px
+    assert first == pytest.approx(p_part + cfg.ki_ratio * gain * p_part * DT)
     assert much_later.vy_m_s == pytest.approx(p_part + cfg.integral_limit_m_s)
     far = LandingController(cfg)
     run(far, centred(5.0, cfg, x_px=200.0), 5.0, 3.0)   # 1.6 m off: no windup
@@ -281,7 +326,7 @@ def test_time_going_back_is_tolerated_and_non_finite_time_rejected():
 
 
 @pytest.mark.parametrize("kwargs", [
-    {"k1_xy": 0.0}, {"focal_px": -1.0}, {"dwell_s": -0.1}, {"altitude_reference": "sea"},
+    {"k1_xy": 0.0}, {"k1_height_m_s": -1.0}, {"land_max_speed_m_s": 0.0}, {"focal_px": -1.0}, {"dwell_s": -0.1}, {"altitude_reference": "sea"},
     {"descent_min_m_s": 2.0, "descent_max_m_s": 1.0}, {"descent_stop_factor": 1.0},
     {"land_altitude_m": float("nan")},
 ])
