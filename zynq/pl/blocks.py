@@ -15,7 +15,8 @@ def block_thresholds(block_min: np.ndarray, block_max: np.ndarray,
                      params: PipelineParams) -> np.ndarray:
     """One uint8 threshold per block from its blurred min and max.
 
-    A block with contrast (``max - min >= min_contrast``) takes the mid-range
+    A block with contrast (``max - min >= min_contrast`` and
+    ``(max - min) * 256 >= min_relative_contrast * max``) takes the mid-range
     ``(min + max) >> 1``. A low-contrast block is decided pass by pass from the blocks around it
     that already hold a threshold (``t`` = floor mean of their thresholds, ``d`` = of their dark
     levels): if it is no darker than ``t`` (``min >= t``) or as dark as their dark side
@@ -26,7 +27,8 @@ def block_thresholds(block_min: np.ndarray, block_max: np.ndarray,
     """
     lo = block_min.astype(np.int32)
     hi = block_max.astype(np.int32)
-    source = hi - lo >= params.min_contrast
+    source = ((hi - lo >= params.min_contrast)
+              & ((hi - lo) * 256 >= params.min_relative_contrast * hi))
     thr = np.where(source, (lo + hi) >> 1, 0)
     dark = np.where(source, lo, 0)
     decided = source.copy()

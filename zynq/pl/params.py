@@ -26,14 +26,18 @@ class PipelineParams:
     """What may be tuned without changing the datapath's arithmetic.
 
     ``block_px``: side of the square threshold blocks; frame sides must be multiples of it
-    (1280x720 -> 32x18 blocks). ``min_contrast``: a block whose blurred max - min is below this
-    is low-contrast and sets no threshold of its own. ``fill_passes``: how many blocks away a
+    (1280x720 -> 32x18 blocks). A block is low-contrast, and sets no threshold of its own, when
+    its blurred ``max - min`` is below ``min_contrast`` grey levels or below
+    ``min_relative_contrast / 256`` of its ``max`` (relative contrast does not change with the
+    light: the pad's black-on-white blocks reach about 0.9, ground texture about 0.4-0.5,
+    so 0.7 keeps texture out without losing a pad in shadow). ``fill_passes``: how many blocks away a
     low-contrast block may inherit a threshold from blocks with contrast; beyond that it is
     background (threshold 0, no pixel below it).
     """
 
     block_px: int = 40
-    min_contrast: int = 48
+    min_contrast: int = 32
+    min_relative_contrast: int = 179
     fill_passes: int = 3
 
     def __post_init__(self) -> None:
@@ -41,6 +45,9 @@ class PipelineParams:
             raise ValueError(f"block_px must be in 2..256, got {self.block_px}")
         if not 1 <= self.min_contrast <= 255:
             raise ValueError(f"min_contrast must be in 1..255, got {self.min_contrast}")
+        if not 0 <= self.min_relative_contrast <= 256:
+            raise ValueError(
+                f"min_relative_contrast must be in 0..256, got {self.min_relative_contrast}")
         if not 0 <= self.fill_passes <= 64:
             raise ValueError(f"fill_passes must be in 0..64, got {self.fill_passes}")
 

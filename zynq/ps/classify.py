@@ -7,7 +7,7 @@ Rule (docs/detector.md, "Classification"):
 2. A square and a rectangle form a pair when their distance, area ratio and bounding boxes match
    the marker's geometry for the heading they imply (the rectangle lies across the axis).
 3. A pair is reported with its ring when a ring-sized object of ring-like fill is centred on the
-   pair. Without a ring it is reported only when the ring the pair implies would be cut by the
+   pair; the ring then also corrects the centroids' perspective bias (:mod:`zynq.ps.perspective`). Without a ring it is reported only when the ring the pair implies would be cut by the
    frame border (late in the descent); if the whole ring should be in view but is not seen, the
    pair is rejected. No acceptable pair: no pad.
 """
@@ -22,6 +22,7 @@ import numpy as np
 from sitl.pose import wrap_angle
 from zynq.pl.objects import AREA, X_MAX, X_MIN, Y_MAX, Y_MIN, PLObject, objects_from_table
 from zynq.ps.geometry import PadGeometry
+from zynq.ps.perspective import corrected_pad
 
 
 @dataclass(frozen=True, slots=True)
@@ -144,9 +145,13 @@ class PadClassifier:
                                   and mid_x + reach <= width - 1 and mid_y + reach <= height - 1)
             if whole_ring_in_view:
                 return None
-        theta = wrap_angle(math.atan2(square.cx - rect.cx, -(square.cy - rect.cy)))
-        return PadMatch(square, rect, chosen, mid_x - (width - 1) / 2.0,
-                        mid_y - (height - 1) / 2.0, theta, score)
+        heading_x, heading_y = square.cx - rect.cx, square.cy - rect.cy
+        corrected = corrected_pad(square, rect, chosen, g) if chosen is not None else None
+        if corrected is not None:
+            (mid_x, mid_y), (heading_x, heading_y) = corrected
+        theta = wrap_angle(math.atan2(heading_x, -heading_y))
+        return PadMatch(square, rect, chosen, float(mid_x) - (width - 1) / 2.0,
+                        float(mid_y) - (height - 1) / 2.0, theta, score)
 
 
 def _centre(square: PLObject, rect: PLObject, rect_area_sq: float) -> tuple[float, float]:

@@ -1,0 +1,119 @@
+"""``hil-landing bench detector``: frames/s of the detector paths and of OpenCV's ArUco detector.
+
+All figures come from one run on the same rendered 1280x720 BGR frames (the simulator's world
+with texture, shadows, distractors and noise); ArUco runs on one of those frames with a 4x4
+ArUco marker pasted where the pad is. Figures depend on the machine's load: the JSON carries the
+1-minute load average seen at the start.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from collections.abc import Callable, Sequence
+
+import cv2
+import numpy as np
+
+from zynq.pl import FastPipeline, ReferencePipeline
+from zynq.ps.detector import MarkerDetector
+
+logger = logging.getLogger(__name__)
+
+# Poses (north m, east m, altitude m, yaw deg, roll deg, pitch deg) with the whole pad in view.
+_POSES = ((0.0, 0.0, 3.0, 0.0, 0.0, 0.0), (0.5, -0.8, 5.0, 40.0, 4.0, -3.0),
+          (-1.0, 1.5, 7.0, 130.0, -6.0, 5.0), (2.0, -2.0, 9.0, 250.0, 8.0, 2.0),
+          (-1.5, 3.0, 11.0, 320.0, -3.0, -9.0), (1.0, 0.5, 4.0, 200.0, 10.0, 10.0))
+
+
+def rendered_frames(seed: int = 0) -> tuple[list[np.ndarray], list[tuple[int, int]]]:
+    """The benchmark's frames and the expected (C, S) sizes for each."""
+    from sitl.camera import Camera, CameraParams
+    from sitl.marker import expected_sizes_px
+    from sitl.pose import Pose
+    from sitl.world import World, WorldParams
+
+    camera = Camera(CameraParams(), World(WorldParams(), seed=seed))
+    frames, sizes = [], []
+    for north, east, alt, yaw, roll, pitch in _POSES:
+        frames.append(camera.render(Pose.from_cli(north, east, alt, yaw, roll, pitch)))
+        sizes.append(expected_sizes_px(alt))
+    return frames, sizes
+
+
+def aruco_frame(frame: np.ndarray, side_px: int = 200) -> np.ndarray:
+    """``frame`` with a DICT_4X4_50 marker (id 7, white quiet zone) pasted at its centre."""
+    dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
+    marker = cv2.aruco.generateImageMarker(dictionary, 7, side_px)
+    quiet = side_px // 6
+    tile = cv2.copyMakeBorder(marker, quiet, quiet, quiet, quiet, cv2.BORDER_CONSTANT, value=255)
+    out = frame.copy()
+    h, w = tile.shape
+    top, left = (out.shape[0] - h) // 2, (out.shape[1] - w) // 2
+    out[top:top + h, left:left + w] = tile[:, :, None]
+    return out
+
+
+def _rate(step: Callable[[int], object], count: int, seconds: float,
+          min_calls: int = 3) -> float:
+    """Calls per second of ``step(i)`` over at least ``seconds`` and ``min_calls`` calls."""
+    step(0)  # warm-up (first-call allocations)
+    calls = 0
+    start = time.perf_counter()
+    while calls < min_calls or time.perf_counter() - start < seconds:
+        step(calls % count)
+        calls += 1
+    return calls / (time.perf_counter() - start)
+
+
+def _with_threads(threads: int, fn: Callable[[], float]) -> float:
+    previous = cv2.getNumThreads()
+    cv2.setNumThreads(threads)
+    try:
+        return fn()
+    finally:
+        cv2.setNumThreads(previous)
+
+
+def bench_detector(seconds: float = 2.0, frames: Sequence[np.ndarray] | None = None,
+                   sizes: Sequence[tuple[int, int]] | None = None) -> dict[str, object]:
+    """Frames/s of: the fast detector (PL fast path + PS) with 1 OpenCV thread and with the
+    default, the fast PL alone with 1 thread, the reference-model detector, and ArUco."""
+    if frames is None or sizes is None:
+        frames, sizes = rendered_frames()
+    load = os.getloadavg()[0]
+    fast = MarkerDetector(FastPipeline())
+    reference = MarkerDetector(ReferencePipeline())
+    pl = FastPipeline()
+    n = len(frames)
+    found = sum(fast.measure(f, *s) is not None for f, s in zip(frames, sizes))
+
+    def detect_fast(i: int) -> object:
+        return fast.measure(frames[i], *sizes[i])
+
+    aruco_img = aruco_frame(frames[0])
+    aruco = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50),
+                                    cv2.aruco.DetectorParameters())
+    _, ids, _ = aruco.detectMarkers(aruco_img)
+
+    def detect_aruco(_: int) -> object:
+        return aruco.detectMarkers(aruco_img)
+
+    default_threads = cv2.getNumThreads()
+    figures: dict[str, object] = {
+        "fast_1thread_fps": _with_threads(1, lambda: _rate(detect_fast, n, seconds)),
+        "fast_default_fps": _rate(detect_fast, n, seconds),
+        "fast_pl_1thread_fps": _with_threads(1, lambda: _rate(lambda i: pl.run(frames[i]), n,
+                                                              seconds)),
+        "reference_fps": _rate(lambda i: reference.measure(frames[i], *sizes[i]), n,
+                               seconds / 2, min_calls=n),
+        "aruco_fps": _rate(detect_aruco, 1, seconds),
+        "aruco_1thread_fps": _with_threads(1, lambda: _rate(detect_aruco, 1, seconds)),
+    }
+    figures = {k: round(v, 1) for k, v in figures.items()}  # type: ignore[arg-type]
+    figures.update({"frame": "1280x720 BGR", "frames": n, "pads_found": found,
+                    "aruco_found": ids is not None and len(ids) == 1,
+                    "default_threads": default_threads, "load_avg_1min": round(load, 2)})
+    logger.info("bench detector: %s", figures)
+    return figures
