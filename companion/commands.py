@@ -24,6 +24,8 @@ def _add_rig_arguments(parser: argparse.ArgumentParser) -> None:
                      help="flight controller: the built-in simulated vehicle (default) or a MAVLink "
                           "URL such as udpin://0.0.0.0:14540 (PX4 SITL), tcp://127.0.0.1:5760 "
                           "(ArduPilot SITL), serial:///dev/ttyACM0:921600")
+    rig.add_argument("--fc-backend", choices=("pymavlink", "mavsdk"), default="pymavlink",
+                     help="MAVLink library of the flight-controller client (default pymavlink)")
     rig.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
                      help="personality of the built-in vehicle (default px4)")
     rig.add_argument("--dut", default="twin", metavar="twin|twin-pty|SERIAL_URL",
@@ -41,8 +43,8 @@ def _add_rig_arguments(parser: argparse.ArgumentParser) -> None:
 def _rig_config(args: argparse.Namespace):
     from companion.rig import RigConfig
 
-    return RigConfig(fc=args.fc, autopilot=args.autopilot, dut=args.dut, lockstep=args.lockstep,
-                     clean=args.clean)
+    return RigConfig(fc=args.fc, fc_backend=args.fc_backend, autopilot=args.autopilot,
+                     dut=args.dut, lockstep=args.lockstep, clean=args.clean)
 
 
 def _register_land(subparsers: argparse._SubParsersAction) -> None:

@@ -42,6 +42,7 @@ LOCKSTEP_TICK_S = 0.01
 @dataclass(frozen=True, slots=True)
 class RigConfig:
     fc: str = BUILTIN
+    fc_backend: str = "pymavlink"  # or "mavsdk" (issue 8)
     autopilot: str = "px4"        # personality of the built-in vehicle
     dut: str = TWIN
     lockstep: bool | None = None  # None: lockstep with the built-in vehicle, real time otherwise
@@ -95,7 +96,8 @@ def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
             holder: list[SimulatedVehicle] = []
             clock: Clock = (LockstepClock(lambda dt: holder[0].advance(dt), LOCKSTEP_TICK_S)
                             if config.is_lockstep else WallClock())
-            fc = open_flight_controller("udpin://127.0.0.1:0", clock)
+            fc = open_flight_controller("udpin://127.0.0.1:0", clock,
+                                        backend=config.fc_backend)
             stack.callback(fc.close)
             vehicle = SimulatedVehicle(autopilot=config.autopilot,
                                        mavlink_url=f"udpout:127.0.0.1:{fc.local_port}",
@@ -106,7 +108,7 @@ def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
                 _run_in_background(stack, vehicle)
         else:
             clock = WallClock()
-            fc = open_flight_controller(config.fc, clock)
+            fc = open_flight_controller(config.fc, clock, backend=config.fc_backend)
             stack.callback(fc.close)
 
         world = World(WorldParams.clean() if config.clean else WorldParams(), seed=world_rng)
