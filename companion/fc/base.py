@@ -16,6 +16,8 @@ from companion.clock import Clock
 from companion.fc.errors import FlightControllerTimeout
 from companion.fc.telemetry import Telemetry
 
+TRACE = 5  # log level of per-message traffic, below DEBUG
+
 
 class FlightController(ABC):
     """One autopilot (PX4 or ArduPilot) behind one link.

@@ -10,36 +10,23 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+import numbers
 from typing import Mapping
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion.clock import Clock
-from companion.fc.base import FlightController
+from companion.fc.base import TRACE, FlightController
 from companion.fc.errors import (CommandRejected, CommandTimeout, FlightControllerError,
                                  FlightControllerTimeout, ModeChangeError, NotConnectedError)
 from companion.fc.pymavlink_backend.decode import TelemetryDecoder
 from companion.fc.pymavlink_backend.personality import Personality, personality_for
+from companion.fc.pymavlink_backend.stream import PositionTarget, SetpointStream, VelocityTarget
 from companion.fc.telemetry import LandedState, Telemetry
 from companion.fc.transport import Transport
 from sitl.pose import wrap_angle
 
 logger = logging.getLogger(__name__)
-TRACE = 5  # per-message traffic, below DEBUG
-
-_IGNORE_POSITION = (mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE
-                    | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
-                    | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE)
-_IGNORE_VELOCITY = (mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE
-                    | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
-                    | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE)
-_IGNORE_ACCEL = (mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
-                 | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
-                 | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE)
-MASK_VELOCITY_YAW_RATE = _IGNORE_POSITION | _IGNORE_ACCEL | mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
-MASK_POSITION_YAW = (_IGNORE_VELOCITY | _IGNORE_ACCEL
-                     | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
 
 # ArduPilot sends only HEARTBEAT until asked; these rates follow PX4's onboard link.
 DEFAULT_STREAM_RATES_HZ = {"ATTITUDE": 50.0, "LOCAL_POSITION_NED": 30.0,
@@ -59,23 +46,6 @@ _NON_AUTOPILOT_TYPES = {mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLE
                         mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_CAMERA}
 
 
-@dataclass(frozen=True, slots=True)
-class _VelocityTarget:
-    forward_m_s: float
-    right_m_s: float
-    down_m_s: float
-    yaw_rate_rad_s: float
-    given_s: float  # clock time the caller gave it: the stream stops repeating it when stale
-
-
-@dataclass(frozen=True, slots=True)
-class _PositionTarget:
-    north_m: float
-    east_m: float
-    down_m: float
-    yaw_rad: float
-
-
 def _enum_name(enum: str, value: int, prefix: str) -> str:
     entry = mavlink.enums[enum].get(value)
     return entry.name.removeprefix(prefix) if entry else f"{value}"
@@ -85,16 +55,13 @@ def _command_name(command_id: int) -> str:
     return _enum_name("MAV_CMD", command_id, "MAV_CMD_")
 
 
-def _require_finite(**values: float) -> None:
+def _require_finite(positive: bool = False, **values: float) -> None:
+    """ValueError unless every value is a finite real number (and > 0 if ``positive``)."""
     for name, value in values.items():
-        if not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise ValueError(f"{name} must be a finite number, got {value!r}")
-
-
-def _require_positive(**values: float) -> None:
-    for name, value in values.items():
-        if not isinstance(value, (int, float)) or not value > 0 or math.isinf(value):
-            raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        real = isinstance(value, numbers.Real) and not isinstance(value, bool)
+        if not real or not math.isfinite(value) or (positive and not value > 0):
+            raise ValueError(f"{name} must be a finite number{' > 0' if positive else ''}, "
+                             f"got {value!r}")
 
 
 class PymavlinkFlightController(FlightController):
@@ -120,7 +87,7 @@ class PymavlinkFlightController(FlightController):
                  stream_rates_hz: Mapping[str, float] | None = None,
                  fail_safe_action: str = "hold") -> None:
         super().__init__(clock, poll_interval_s)
-        _require_positive(setpoint_rate_hz=setpoint_rate_hz, setpoint_timeout_s=setpoint_timeout_s,
+        _require_finite(True, setpoint_rate_hz=setpoint_rate_hz, setpoint_timeout_s=setpoint_timeout_s,
                           offboard_warmup_s=offboard_warmup_s, ack_timeout_s=ack_timeout_s,
                           mode_timeout_s=mode_timeout_s, heartbeat_interval_s=heartbeat_interval_s,
                           fresh_s=fresh_s, position_tolerance_m=position_tolerance_m,
@@ -135,13 +102,13 @@ class PymavlinkFlightController(FlightController):
         for message, hz in rates.items():
             if not hasattr(mavlink, f"MAVLINK_MSG_ID_{message}"):
                 raise ValueError(f"stream_rates_hz: unknown MAVLink message {message!r}")
-            _require_positive(**{f"stream_rates_hz[{message}]": hz})
+            _require_finite(True, **{f"stream_rates_hz[{message}]": hz})
         self._transport = transport
         self._name = name
         self._mav = mavlink.MAVLink(transport, source_system, source_component)
         self._mav.robust_parsing = True  # corrupt bytes become BAD_DATA, never an exception
         self._wanted_system = target_system
-        self._setpoint_period_s = 1.0 / setpoint_rate_hz
+        self._setpoint_rate_hz = setpoint_rate_hz
         self._setpoint_timeout_s = setpoint_timeout_s
         self._warmup_s = offboard_warmup_s
         self._ack_timeout_s = ack_timeout_s
@@ -161,10 +128,8 @@ class PymavlinkFlightController(FlightController):
         self._decoder: TelemetryDecoder | None = None
         self._acks: dict[int, object] = {}
         self._heard: set[str] = set()  # other HEARTBEATs, for a useful connect() error
-        self._stream: _VelocityTarget | _PositionTarget | None = None
-        self._last_stream_s = -math.inf
+        self._stream: SetpointStream | None = None  # made when the target is known
         self._last_heartbeat_s = -math.inf
-        self._stale_reported = False
         self._closed = False
 
     # ---- state ---------------------------------------------------------------------------
@@ -231,6 +196,8 @@ class PymavlinkFlightController(FlightController):
         self._target = source
         self._decoder = TelemetryDecoder(personality)
         self._decoder.update(msg, now)
+        self._stream = SetpointStream(self._mav, source, personality.body_velocity_frame,
+                                      self._setpoint_rate_hz, self._setpoint_timeout_s)
 
     # ---- outbound --------------------------------------------------------------------------
 
@@ -239,39 +206,11 @@ class PymavlinkFlightController(FlightController):
             self._mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
                                      mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)
             self._last_heartbeat_s = now
-        if self._stream is not None and now - self._last_stream_s >= self._setpoint_period_s:
-            self._send_setpoint(now)
+        if self._stream is not None:
+            self._stream.service(now)
 
-    def _send_setpoint(self, now: float) -> None:
-        target = self._stream
-        system, component = self._target
-        boot_ms = int(now * 1000) & 0xFFFFFFFF
-        if isinstance(target, _VelocityTarget):
-            moving = any((target.forward_m_s, target.right_m_s, target.down_m_s,
-                          target.yaw_rate_rad_s))
-            if moving and now - target.given_s > self._setpoint_timeout_s:
-                # fail closed: a setpoint nobody renewed is not repeated, the vehicle stops
-                if not self._stale_reported:
-                    logger.warning("no new velocity setpoint for %.2f s: streaming zero velocity",
-                                   now - target.given_s)
-                    self._stale_reported = True
-                target = _VelocityTarget(0.0, 0.0, 0.0, 0.0, target.given_s)
-            self._mav.set_position_target_local_ned_send(
-                boot_ms, system, component, self._personality.body_velocity_frame,
-                MASK_VELOCITY_YAW_RATE, 0.0, 0.0, 0.0, target.forward_m_s, target.right_m_s,
-                target.down_m_s, 0.0, 0.0, 0.0, 0.0, target.yaw_rate_rad_s)
-        else:
-            self._mav.set_position_target_local_ned_send(
-                boot_ms, system, component, mavlink.MAV_FRAME_LOCAL_NED, MASK_POSITION_YAW,
-                target.north_m, target.east_m, target.down_m, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                target.yaw_rad, 0.0)
-        logger.log(TRACE, "sent setpoint %s", target)
-        self._last_stream_s = now
-
-    def _set_stream(self, target: _VelocityTarget | _PositionTarget | None) -> None:
-        self._stream = target
-        if target is not None:
-            self._send_setpoint(self.clock.now())
+    def _set_stream(self, target: VelocityTarget | PositionTarget | None) -> None:
+        self._stream.set(target, self.clock.now())
 
     def _command(self, command_id: int, *params: float) -> None:
         """COMMAND_LONG with retries (confirmation counts up) until its matching COMMAND_ACK."""
@@ -403,7 +342,7 @@ class PymavlinkFlightController(FlightController):
 
     def takeoff(self, altitude_m: float, timeout_s: float = 30.0) -> None:
         personality = self._need_personality()
-        _require_positive(altitude_m=altitude_m)
+        _require_finite(True, altitude_m=altitude_m)
         if not self.telemetry.armed:
             raise FlightControllerError("takeoff needs an armed vehicle: call arm() first")
         params = personality.takeoff_params(self.telemetry, altitude_m)
@@ -424,7 +363,7 @@ class PymavlinkFlightController(FlightController):
         pose = self.telemetry.pose
         return -math.inf if pose is None else pose.altitude_m
 
-    def _enter_offboard(self, target: _VelocityTarget | _PositionTarget) -> None:
+    def _enter_offboard(self, target: VelocityTarget | PositionTarget) -> None:
         """Start streaming ``target``; switch to the offboard mode after the warm-up."""
         personality = self._need_personality()
         self._set_stream(target)
@@ -436,14 +375,14 @@ class PymavlinkFlightController(FlightController):
             try:
                 self._set_mode(personality.offboard_mode)
             except ModeChangeError:
-                self._stream = None
+                self._set_stream(None)
                 raise
 
     def fly_to(self, north_m: float, east_m: float, altitude_m: float, yaw_rad: float,
                timeout_s: float = 30.0) -> None:
         _require_finite(north_m=north_m, east_m=east_m, yaw_rad=yaw_rad)
-        _require_positive(altitude_m=altitude_m)
-        target = _PositionTarget(north_m, east_m, -altitude_m, wrap_angle(yaw_rad))
+        _require_finite(True, altitude_m=altitude_m)
+        target = PositionTarget(north_m, east_m, -altitude_m, wrap_angle(yaw_rad))
         self._enter_offboard(target)
 
         def errors() -> tuple[float, float, float]:
@@ -469,16 +408,15 @@ class PymavlinkFlightController(FlightController):
         self.hold()
 
     def start_offboard(self) -> None:
-        self._enter_offboard(_VelocityTarget(0.0, 0.0, 0.0, 0.0, self.clock.now()))
+        self._enter_offboard(VelocityTarget(0.0, 0.0, 0.0, 0.0, self.clock.now()))
 
     def send_velocity_body(self, forward_m_s: float, right_m_s: float, down_m_s: float,
                            yaw_rate_rad_s: float) -> None:
         _require_finite(forward_m_s=forward_m_s, right_m_s=right_m_s, down_m_s=down_m_s,
                         yaw_rate_rad_s=yaw_rate_rad_s)
-        if not isinstance(self._stream, _VelocityTarget):
+        if self._stream is None or not isinstance(self._stream.target, VelocityTarget):
             raise FlightControllerError("send_velocity_body() needs start_offboard() first")
-        self._stale_reported = False
-        self._set_stream(_VelocityTarget(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s,
+        self._set_stream(VelocityTarget(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s,
                                          self.clock.now()))
 
     def hold(self) -> None:
@@ -489,15 +427,15 @@ class PymavlinkFlightController(FlightController):
             pose = self.telemetry.pose
             if pose is None:
                 raise FlightControllerError("hold needs a position estimate, none received yet")
-            self._set_stream(_PositionTarget(pose.north_m, pose.east_m, pose.down_m, pose.yaw_rad))
+            self._set_stream(PositionTarget(pose.north_m, pose.east_m, pose.down_m, pose.yaw_rad))
             self._set_mode(personality.hold_mode)
             return
         self._set_mode(personality.hold_mode)  # the stream runs until the switch is confirmed
-        self._stream = None
+        self._set_stream(None)
 
     def land(self) -> None:
         self._set_mode(self._need_personality().land_mode)
-        self._stream = None
+        self._set_stream(None)
 
     def wait_landed(self, timeout_s: float = 60.0) -> None:
         self._need_personality()
@@ -517,11 +455,11 @@ class PymavlinkFlightController(FlightController):
         if self._closed or self._target is None:
             return
         try:
-            if isinstance(self._stream, _VelocityTarget):
-                self._set_stream(_VelocityTarget(0.0, 0.0, 0.0, 0.0, self.clock.now()))
+            if isinstance(self._stream.target, VelocityTarget):
+                self._set_stream(VelocityTarget(0.0, 0.0, 0.0, 0.0, self.clock.now()))
             tel = self.telemetry
             if not tel.armed or tel.landed_state == LandedState.ON_GROUND:
-                self._stream = None
+                self._set_stream(None)
                 return
             if self._fail_safe_action == "hold":
                 try:
@@ -538,6 +476,7 @@ class PymavlinkFlightController(FlightController):
     def close(self) -> None:
         if self._closed:
             return
-        self._stream = None
+        if self._stream is not None:
+            self._stream.set(None, self.clock.now())
         self._closed = True
         self._transport.close()

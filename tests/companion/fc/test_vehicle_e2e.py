@@ -95,7 +95,9 @@ def test_a_whole_flight_both_personalities(pair) -> None:
 
     yaw = math.radians(60)
     fc.fly_to(2.0, -1.0, 4.0, yaw)
-    assert vehicle.pose.position_ned == pytest.approx([2.0, -1.0, -4.0], abs=0.5)
+    # the autopilot flies its estimate there; the truth is off by the estimator's drift
+    assert fc.telemetry.pose.position_ned == pytest.approx([2.0, -1.0, -4.0], abs=0.35)
+    assert vehicle.pose.position_ned == pytest.approx([2.0, -1.0, -4.0], abs=1.5)
     assert vehicle.pose.yaw_rad == pytest.approx(yaw, abs=0.08)
 
     fc.start_offboard()

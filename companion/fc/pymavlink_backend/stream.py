@@ -1,0 +1,107 @@
+"""The offboard setpoint stream: the latest target resent at a steady rate, failing closed.
+
+PX4 needs SET_POSITION_TARGET_LOCAL_NED at > 2 Hz before and during OFFBOARD; the DUT speaks
+less regularly than that, so the stream fills the gaps. A velocity target that nobody renews
+within ``timeout_s`` is not replayed: zero velocity and yaw rate go out instead, so a stalled
+caller makes the vehicle stop, never fly on. Position targets are repeated as they are.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from companion.fc.base import TRACE
+
+logger = logging.getLogger(__name__)
+
+_IGNORE_POSITION = (mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE
+                    | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+                    | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE)
+_IGNORE_VELOCITY = (mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE
+                    | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
+                    | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE)
+_IGNORE_ACCEL = (mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
+                 | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+                 | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE)
+MASK_VELOCITY_YAW_RATE = _IGNORE_POSITION | _IGNORE_ACCEL | mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+MASK_POSITION_YAW = (_IGNORE_VELOCITY | _IGNORE_ACCEL
+                     | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
+
+
+@dataclass(frozen=True, slots=True)
+class VelocityTarget:
+    """Body-frame (FRD, yaw-relative) velocity and clockwise yaw rate."""
+
+    forward_m_s: float
+    right_m_s: float
+    down_m_s: float
+    yaw_rate_rad_s: float
+    given_s: float  # clock time the caller gave it
+
+    @property
+    def moving(self) -> bool:
+        return any((self.forward_m_s, self.right_m_s, self.down_m_s, self.yaw_rate_rad_s))
+
+
+@dataclass(frozen=True, slots=True)
+class PositionTarget:
+    """A local NED position and absolute yaw."""
+
+    north_m: float
+    east_m: float
+    down_m: float
+    yaw_rad: float
+
+
+Target = VelocityTarget | PositionTarget
+
+
+class SetpointStream:
+    def __init__(self, mav: mavlink.MAVLink, target: tuple[int, int], body_frame: int,
+                 rate_hz: float, timeout_s: float) -> None:
+        self._mav = mav
+        self._system, self._component = target
+        self._body_frame = body_frame
+        self._period_s = 1.0 / rate_hz
+        self._timeout_s = timeout_s
+        self.target: Target | None = None
+        self._last_sent_s = -math.inf
+        self._stale_reported = False
+
+    def set(self, target: Target | None, now_s: float) -> None:
+        """Stream ``target`` from now on (sent at once); None stops the stream."""
+        self.target = target
+        self._stale_reported = False
+        if target is not None:
+            self._send(now_s)
+
+    def service(self, now_s: float) -> None:
+        """Resend the target if one is due."""
+        if self.target is not None and now_s - self._last_sent_s >= self._period_s:
+            self._send(now_s)
+
+    def _send(self, now_s: float) -> None:
+        target = self.target
+        boot_ms = int(now_s * 1000) & 0xFFFFFFFF
+        if isinstance(target, VelocityTarget):
+            if target.moving and now_s - target.given_s > self._timeout_s:
+                if not self._stale_reported:
+                    logger.warning("no new velocity setpoint for %.2f s: streaming zero velocity",
+                                   now_s - target.given_s)
+                    self._stale_reported = True
+                target = VelocityTarget(0.0, 0.0, 0.0, 0.0, target.given_s)
+            self._mav.set_position_target_local_ned_send(
+                boot_ms, self._system, self._component, self._body_frame,
+                MASK_VELOCITY_YAW_RATE, 0.0, 0.0, 0.0, target.forward_m_s, target.right_m_s,
+                target.down_m_s, 0.0, 0.0, 0.0, 0.0, target.yaw_rate_rad_s)
+        else:
+            self._mav.set_position_target_local_ned_send(
+                boot_ms, self._system, self._component, mavlink.MAV_FRAME_LOCAL_NED,
+                MASK_POSITION_YAW, target.north_m, target.east_m, target.down_m,
+                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, target.yaw_rad, 0.0)
+        logger.log(TRACE, "sent setpoint %s", target)
+        self._last_sent_s = now_s
