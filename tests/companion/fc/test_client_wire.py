@@ -1,6 +1,9 @@
 """The client's MAVLink behaviour on the wire, against a scripted autopilot (see conftest)."""
 
 import math
+import os
+import select
+import socket
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
@@ -164,3 +167,47 @@ def test_companion_heartbeat_and_bad_arguments(scripted) -> None:
     with pytest.raises(NotConnectedError, match="closed"):
         fc.poll()
     fc.fail_safe()  # never raises, even closed
+
+
+def _heartbeat_bytes(autopilot: int, custom_mode: int) -> bytes:
+    return mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, autopilot, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+        custom_mode, mavlink.MAV_STATE_STANDBY, 3).pack(mavlink.MAVLink(None, 1, 1))
+
+
+def _companion_heartbeats(data: bytes) -> list:
+    parsed = mavlink.MAVLink(None, 1, 1).parse_buffer(data) or []
+    return [m for m in parsed if m.get_type() == "HEARTBEAT"]
+
+
+def test_whole_client_over_tcp() -> None:
+    server = socket.create_server(("127.0.0.1", 0))
+    server.settimeout(5.0)
+    port = server.getsockname()[1]
+    clock = LockstepClock(lambda dt: None, tick_s=0.01)
+    with server, open_flight_controller(f"tcp://127.0.0.1:{port}", clock) as fc:
+        peer, _ = server.accept()
+        with peer:
+            peer.settimeout(5.0)
+            peer.sendall(_heartbeat_bytes(mavlink.MAV_AUTOPILOT_PX4, 6 << 16))
+            fc.connect(timeout_s=2.0)
+            assert (fc.autopilot, fc.telemetry.mode, fc.local_port) == ("px4", "OFFBOARD", None)
+            (beat,) = _companion_heartbeats(peer.recv(4096))
+            assert beat.type == mavlink.MAV_TYPE_ONBOARD_CONTROLLER
+
+
+def test_whole_client_over_a_serial_pty() -> None:
+    master, slave = os.openpty()
+    clock = LockstepClock(lambda dt: None, tick_s=0.01)
+    try:
+        with open_flight_controller(f"serial://{os.ttyname(slave)}:921600", clock,
+                                    stream_rates_hz={}) as fc:
+            os.write(master, b"\x00noise" + _heartbeat_bytes(
+                mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 5))
+            fc.connect(timeout_s=2.0)
+            assert (fc.autopilot, fc.telemetry.mode) == ("ardupilot", "LOITER")
+            ready, _, _ = select.select([master], [], [], 5.0)
+            assert ready and _companion_heartbeats(os.read(master, 4096))
+    finally:
+        os.close(master)
+        os.close(slave)
