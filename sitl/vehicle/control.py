@@ -33,10 +33,14 @@ class Setpoint:
 
 class Controller:
     def __init__(self, params: VehicleParams) -> None:
+        self.configure(params)
+        self.reset(0.0)
+
+    def configure(self, params: VehicleParams) -> None:
+        """Use new limits and gains from the next update on."""
         self.params = params
         self._thrust_max = 4.0 * params.max_motor_thrust_n
         self._tan_tilt = math.tan(params.tilt_max_rad)
-        self.reset(0.0)
 
     def reset(self, yaw_rad: float) -> None:
         self.yaw_sp = yaw_rad

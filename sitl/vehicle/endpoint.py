@@ -86,6 +86,11 @@ def _as_int(value: float) -> int:
     return int(value) if math.isfinite(value) else -1
 
 
+def _param_name(raw: str | bytes) -> str:
+    text = raw.decode("ascii", "replace") if isinstance(raw, bytes) else raw
+    return text.split("\x00", 1)[0]
+
+
 class MavlinkEndpoint:
     def __init__(self, vehicle: "SimulatedVehicle", link: UdpLink,
                  stream_rates_hz: Mapping[str, float] | None = None,
@@ -178,6 +183,7 @@ class MavlinkEndpoint:
         handler = self._HANDLERS.get(kind)
         if handler is None:
             self.stats["ignored"] += 1
+            self.stats[f"ignored.{kind}"] += 1
             return
         target_sys = getattr(msg, "target_system", 0)
         target_comp = getattr(msg, "target_component", 0)
@@ -246,6 +252,7 @@ class MavlinkEndpoint:
             self._send("AUTOPILOT_VERSION")
             return Result.ACCEPTED
         self.stats["unsupported_commands"] += 1
+        self.stats[f"unsupported_command.{command}"] += 1
         return Result.UNSUPPORTED
 
     def _set_mode(self, base_mode: int, main: float, sub: float) -> Result:
@@ -311,6 +318,43 @@ class MavlinkEndpoint:
             return
         v.commander.set_target(target)
 
+    def _send_param(self, index: int) -> None:
+        table = self._v.param_table
+        spec = table.specs[index]
+        self._mav.param_value_send(spec.name.encode(), spec.read(self._v.params),
+                                   mavlink2.MAV_PARAM_TYPE_REAL32, len(table), index)
+
+    def _on_param_request_list(self, msg: Any) -> None:
+        for index in range(len(self._v.param_table)):
+            self._send_param(index)
+
+    def _on_param_request_read(self, msg: Any) -> None:
+        found = self._v.param_table.find(_param_name(msg.param_id), msg.param_index)
+        if found is not None:
+            self._send_param(found[0])
+        else:
+            self.stats["unknown_params"] += 1
+
+    def _on_param_set(self, msg: Any) -> None:
+        name = _param_name(msg.param_id)
+        found = self._v.param_table.find(name, -1)
+        if found is None:
+            self.stats["unknown_params"] += 1
+            return
+        try:
+            self._v.set_param(name, msg.param_value)
+        except ValueError as exc:
+            logger.warning("PARAM_SET %s=%s refused: %s", name, msg.param_value, exc)
+        self._send_param(found[0])  # the value now in force: the client sees a refusal
+
+    def _on_heartbeat(self, msg: Any) -> None:
+        self.stats["peer_heartbeats"] += 1
+
+    def _on_ping(self, msg: Any) -> None:
+        if msg.target_system == 0:  # a request: echo it back to the sender, as PX4 does
+            self._mav.ping_send(msg.time_usec, msg.seq, msg.get_srcSystem(),
+                                msg.get_srcComponent())
+
     def _on_timesync(self, msg: Any) -> None:
         if msg.tc1 == 0:  # a request: answer with our (simulated) clock
             self._mav.timesync_send(int(self._v.time_s * 1e9), msg.ts1)
@@ -322,6 +366,11 @@ class MavlinkEndpoint:
         "REQUEST_DATA_STREAM": _on_request_data_stream,
         "SET_POSITION_TARGET_LOCAL_NED": _on_set_position_target_local_ned,
         "TIMESYNC": _on_timesync,
+        "HEARTBEAT": _on_heartbeat,
+        "PARAM_REQUEST_LIST": _on_param_request_list,
+        "PARAM_REQUEST_READ": _on_param_request_read,
+        "PARAM_SET": _on_param_set,
+        "PING": _on_ping,
     }
 
     # ------------------------------------------------------------------ telemetry

@@ -27,6 +27,7 @@ from sitl.vehicle.control import Controller
 from sitl.vehicle.disturbance import GaussMarkov3
 from sitl.vehicle.dynamics import Multirotor, euler_from_quaternion
 from sitl.vehicle.errors import VehicleConfigError, VehicleStateError
+from sitl.vehicle.parameters import ARDUPILOT_PARAMS, PX4_PARAMS, ParamTable
 from sitl.vehicle.params import VehicleParams
 from sitl.vehicle.personality import personality_named
 from sitl.rangefinder import Rangefinder, RangefinderParams
@@ -61,6 +62,8 @@ class SimulatedVehicle:
         self._body = Multirotor(self.params)
         self._controller = Controller(self.params)
         self.commander = Commander(self.params, self.personality)
+        self.param_table = ParamTable(PX4_PARAMS if self.personality.name == "px4"
+                                      else ARDUPILOT_PARAMS)
         self._endpoint = None
         self._link: UdpLink | None = None
         self._trial = 0
@@ -190,6 +193,26 @@ class SimulatedVehicle:
     @property
     def mavlink_local_address(self) -> tuple[str, int] | None:
         return self._link.local_address if self._link is not None else None
+
+    def get_param(self, name: str) -> float:
+        """An autopilot parameter by its PX4 (or ArduPilot) name, in the autopilot's unit."""
+        found = self.param_table.find(name, -1)
+        if found is None:
+            raise KeyError(f"no parameter {name!r} on the {self.personality.name} personality")
+        return found[1].read(self.params)
+
+    def set_param(self, name: str, value: float) -> float:
+        """Change a flight-behaviour parameter (e.g. MIS_TAKEOFF_ALT) at runtime; returns it.
+
+        KeyError for a name this personality lacks, ValueError for a value out of range.
+        """
+        found = self.param_table.find(name, -1)
+        if found is None:
+            raise KeyError(f"no parameter {name!r} on the {self.personality.name} personality")
+        self.params = ParamTable.with_value(self.params, found[1], value)
+        self.commander.params = self.params
+        self._controller.configure(self.params)
+        return found[1].read(self.params)
 
     def range_m(self) -> float | None:
         """The downward rangefinder's latest reading (metres; None when invalid), 10 Hz."""

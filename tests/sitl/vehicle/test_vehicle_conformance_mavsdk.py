@@ -19,6 +19,7 @@ from conftest import free_udp_port, horizontal_speed
 from sitl.vehicle import SimulatedVehicle
 
 SPEED_FACTOR = 4.0
+TAKEOFF_ALTITUDE_M = 4.0
 
 
 async def _first(generator, predicate, timeout_s: float):
@@ -47,6 +48,8 @@ async def _fly(vehicle: SimulatedVehicle, port: int, start_vehicle) -> dict:
         seen["position"] = position
         seen["mode_at_boot"] = await _first(telemetry.subscribe_flight_mode(), lambda m: True, 3.0)
 
+        await action.set_takeoff_altitude(TAKEOFF_ALTITUDE_M)  # PARAM_SET MIS_TAKEOFF_ALT
+        assert await action.get_takeoff_altitude() == TAKEOFF_ALTITUDE_M
         await action.arm()
         await _first(telemetry.subscribe_armed(), bool, 3.0)
         await action.takeoff()
@@ -88,7 +91,7 @@ def test_mavsdk_connects_reads_telemetry_arms_takes_off_flies_offboard_and_lands
     assert abs(seen["position"].latitude_deg - par.home_lat_deg) < 1e-4
     assert abs(seen["position"].absolute_altitude_m - par.home_alt_amsl_m) < 1.0
     assert seen["mode_at_boot"] == FlightMode.POSCTL
-    assert abs(seen["takeoff_altitude_m"] - par.takeoff_altitude_m) < 0.3
+    assert abs(seen["takeoff_altitude_m"] - TAKEOFF_ALTITUDE_M) < 0.3
     assert 40 < seen["turned_deg"] < 120       # 30 deg/s for ~3 s simulated
     assert seen["speed_mps"] > 1.4
     assert abs(seen["track_minus_heading"]) < math.radians(30)  # body frame follows the yaw

@@ -166,12 +166,34 @@ def test_malformed_unknown_and_foreign_traffic_is_counted_not_fatal(px4):
     assert any(m.get_type() == "ATTITUDE" for m in px4.run(0.1))  # still alive
 
 
-def test_timesync_is_answered_with_simulated_time(px4):
+def test_parameters_read_list_set_and_refuse_bad_values(px4):
+    px4.mav.mav.param_request_list_send(1, 1)
+    listed = {m.param_id: m for m in px4.run(0.05) if m.get_type() == "PARAM_VALUE"}
+    assert "MIS_TAKEOFF_ALT" in listed and len(listed) == listed["MIS_TAKEOFF_ALT"].param_count
+    assert abs(listed["MPC_TILTMAX_AIR"].param_value - 45.0) < 1e-4  # degrees, as PX4
+    px4.mav.mav.param_set_send(1, 1, b"MPC_LAND_SPEED", 0.4, M.MAV_PARAM_TYPE_REAL32)
+    echo = [m for m in px4.run(0.05) if m.get_type() == "PARAM_VALUE"]
+    assert echo[0].param_id == "MPC_LAND_SPEED" and abs(echo[0].param_value - 0.4) < 1e-6
+    assert abs(px4.vehicle.params.land_speed_mps - 0.4) < 1e-6  # in force, float32 on the wire
+    px4.mav.mav.param_set_send(1, 1, b"MPC_LAND_SPEED", -1.0, M.MAV_PARAM_TYPE_REAL32)
+    echo = [m for m in px4.run(0.05) if m.get_type() == "PARAM_VALUE"]
+    assert abs(echo[0].param_value - 0.4) < 1e-6  # refused: the old value comes back
+    px4.mav.mav.param_request_read_send(1, 1, b"", 0)
+    by_index = [m for m in px4.run(0.05) if m.get_type() == "PARAM_VALUE"]
+    assert by_index and by_index[0].param_index == 0
+    px4.mav.mav.param_request_read_send(1, 1, b"NO_SUCH_PARAM", -1)
+    assert not [m for m in px4.run(0.05) if m.get_type() == "PARAM_VALUE"]
+
+
+def test_ping_and_timesync_are_answered_with_simulated_time(px4):
     px4.run(1.0)
     px4.mav.mav.timesync_send(0, 123456789)
     replies = [m for m in px4.run(0.05) if m.get_type() == "TIMESYNC"]
     assert replies and replies[0].ts1 == 123456789
     assert abs(replies[0].tc1 / 1e9 - px4.vehicle.time_s) < 0.1
+    px4.mav.mav.ping_send(42, 7, 0, 0)
+    pongs = [m for m in px4.run(0.05) if m.get_type() == "PING"]
+    assert pongs and (pongs[0].time_usec, pongs[0].seq, pongs[0].target_system) == (42, 7, 255)
 
 
 def test_ardupilot_streams_only_after_request_then_guided_flight(ardupilot):
