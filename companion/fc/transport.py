@@ -1,7 +1,9 @@
 """Byte links to a flight controller: UDP (listen or send), TCP client, serial port.
 
-Links move bytes only: ``read()`` returns whatever has arrived (b"" if nothing) and never
-blocks; ``write()`` sends one chunk. Framing and parsing belong to the backend.
+Links move bytes only: ``read()`` returns the chunks that have arrived (none: an empty list) and
+never blocks; ``write()`` sends one chunk. Framing and parsing belong to the backend; a UDP link
+keeps datagram boundaries (``datagrams = True``, one chunk per datagram), so the parser can start
+afresh on each and a corrupt datagram cannot swallow the packets of the next.
 """
 
 from __future__ import annotations
@@ -22,10 +24,11 @@ _MAX_DATAGRAMS_PER_READ = 4096  # keeps one poll bounded under a flood
 
 class Transport(ABC):
     local_port: int | None = None
+    datagrams = False  # True: each chunk read is one whole datagram
 
     @abstractmethod
-    def read(self) -> bytes:
-        """Everything received so far, without blocking (b"" when nothing)."""
+    def read(self) -> list[bytes]:
+        """Everything received so far as chunks, without blocking ([] when nothing)."""
 
     @abstractmethod
     def write(self, data: bytes) -> None: ...
@@ -35,13 +38,15 @@ class Transport(ABC):
 
 
 class _UdpTransport(Transport):
+    datagrams = True
+
     def __init__(self, sock: socket.socket) -> None:
         sock.setblocking(False)
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, _RECV_BUFFER_BYTES)
         self._sock = sock
         self.local_port = sock.getsockname()[1]
 
-    def read(self) -> bytes:
+    def read(self) -> list[bytes]:
         chunks = []
         for _ in range(_MAX_DATAGRAMS_PER_READ):
             try:
@@ -52,7 +57,7 @@ class _UdpTransport(Transport):
                 continue
             self._received_from(address)
             chunks.append(data)
-        return b"".join(chunks)
+        return chunks
 
     def _received_from(self, address: tuple) -> None:
         """Hook for the listening side, which answers whoever spoke last."""
@@ -121,7 +126,7 @@ class TcpTransport(Transport):
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self._sock = sock
 
-    def read(self) -> bytes:
+    def read(self) -> list[bytes]:
         chunks = []
         while True:
             try:
@@ -134,7 +139,7 @@ class TcpTransport(Transport):
             if not data:
                 raise FlightControllerConnectionError(f"{self._url}: closed by the peer")
             chunks.append(data)
-        return b"".join(chunks)
+        return chunks
 
     def write(self, data: bytes) -> None:
         try:
@@ -162,11 +167,12 @@ class SerialTransport(Transport):
         except (serial.SerialException, OSError) as exc:
             raise FlightControllerConnectionError(f"cannot open {self._url}: {exc}") from exc
 
-    def read(self) -> bytes:
+    def read(self) -> list[bytes]:
         try:
-            return self._port.read(self._port.in_waiting or 1)
+            data = self._port.read(self._port.in_waiting or 1)
         except (self._error, OSError) as exc:
             raise FlightControllerConnectionError(f"{self._url}: link lost: {exc}") from exc
+        return [data] if data else []
 
     def write(self, data: bytes) -> None:
         try:

@@ -87,13 +87,14 @@ class PymavlinkFlightController(FlightController):
                  stream_rates_hz: Mapping[str, float] | None = None,
                  fail_safe_action: str = "hold") -> None:
         super().__init__(clock, poll_interval_s)
-        _require_finite(True, setpoint_rate_hz=setpoint_rate_hz, setpoint_timeout_s=setpoint_timeout_s,
-                          offboard_warmup_s=offboard_warmup_s, ack_timeout_s=ack_timeout_s,
-                          mode_timeout_s=mode_timeout_s, heartbeat_interval_s=heartbeat_interval_s,
-                          fresh_s=fresh_s, position_tolerance_m=position_tolerance_m,
-                          yaw_tolerance_rad=yaw_tolerance_rad,
-                          speed_tolerance_m_s=speed_tolerance_m_s,
-                          altitude_tolerance_m=altitude_tolerance_m)
+        _require_finite(True, setpoint_rate_hz=setpoint_rate_hz,
+                        setpoint_timeout_s=setpoint_timeout_s,
+                        offboard_warmup_s=offboard_warmup_s, ack_timeout_s=ack_timeout_s,
+                        mode_timeout_s=mode_timeout_s, heartbeat_interval_s=heartbeat_interval_s,
+                        fresh_s=fresh_s, position_tolerance_m=position_tolerance_m,
+                        yaw_tolerance_rad=yaw_tolerance_rad,
+                        speed_tolerance_m_s=speed_tolerance_m_s,
+                        altitude_tolerance_m=altitude_tolerance_m)
         if not isinstance(command_retries, int) or command_retries < 0:
             raise ValueError(f"command_retries must be an integer >= 0, got {command_retries!r}")
         if fail_safe_action not in ("hold", "land"):
@@ -158,12 +159,21 @@ class PymavlinkFlightController(FlightController):
     def poll(self) -> None:
         if self._closed:
             raise NotConnectedError(f"the link to {self._name} is closed")
-        data = self._transport.read()
-        if data:
-            now = self.clock.now()
-            for msg in self._mav.parse_buffer(data) or ():
+        chunks = self._transport.read()
+        now = self.clock.now()
+        for chunk in chunks:
+            for msg in self._parser_for_chunk().parse_buffer(chunk) or ():
                 self._handle(msg, now)
         self._send_due(self.clock.now())
+
+    def _parser_for_chunk(self) -> mavlink.MAVLink:
+        """A datagram holds whole packets: parse each afresh, so a corrupt one cannot leave the
+        parser waiting for a long bogus frame that swallows the next datagrams."""
+        if not self._transport.datagrams:
+            return self._mav  # a byte stream: packets may span reads
+        parser = mavlink.MAVLink(None, self._mav.srcSystem, self._mav.srcComponent)
+        parser.robust_parsing = True
+        return parser
 
     def _handle(self, msg: mavlink.MAVLink_message, now: float) -> None:
         kind = msg.get_type()

@@ -5,6 +5,7 @@ import os
 import select
 import socket
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -211,3 +212,23 @@ def test_whole_client_over_a_serial_pty() -> None:
     finally:
         os.close(master)
         os.close(slave)
+
+
+def test_garbage_on_the_link_never_crashes_and_never_invents_a_heartbeat(scripted) -> None:
+    fc, peer = scripted(connect=False)
+    peer.heartbeats = False
+    rng = np.random.default_rng(20261214)
+    magic = bytes([0xFD, 0xFE])
+    for _ in range(300):  # random bytes, some starting like MAVLink 2 / 1 frames
+        blob = rng.integers(0, 256, size=int(rng.integers(1, 300)), dtype=np.uint8).tobytes()
+        if rng.random() < 0.5:
+            blob = magic[int(rng.integers(0, 2))].to_bytes(1, "little") + blob
+        peer.write(blob)
+        fc.clock.sleep(0.01)
+        fc.poll()
+    with pytest.raises(NotConnectedError):
+        fc.autopilot  # noqa: B018 -- nothing decodable was a HEARTBEAT
+    peer.heartbeats = True
+    peer.write(bytes(rng.integers(0, 256, size=40, dtype=np.uint8)))  # garbage right before
+    fc.connect(timeout_s=3.0)
+    assert fc.autopilot == "px4"

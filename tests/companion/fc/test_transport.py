@@ -12,7 +12,7 @@ from companion.fc.url import parse_fc_url
 def read_until(transport, expected: int) -> bytes:
     data = b""
     for _ in range(1000):
-        data += transport.read()
+        data += b"".join(transport.read())
         if len(data) >= expected:
             break
         time.sleep(0.002)  # loopback delivery is quick but not instantaneous
@@ -23,10 +23,19 @@ def test_udpin_answers_whoever_spoke_last_and_udpout_reaches_it() -> None:
     listener = open_transport(parse_fc_url("udpin://127.0.0.1:0"))
     sender = open_transport(parse_fc_url(f"udpout://127.0.0.1:{listener.local_port}"))
     try:
-        assert listener.local_port and sender.local_port and listener.read() == b""
+        assert listener.local_port and sender.local_port and listener.read() == []
         listener.write(b"lost")  # nobody has spoken yet: dropped, no error
         sender.write(b"hello")
         assert read_until(listener, 5) == b"hello"
+        sender.write(b"one")
+        sender.write(b"two")
+        chunks: list[bytes] = []
+        for _ in range(1000):
+            chunks += listener.read()
+            if len(chunks) >= 2:
+                break
+            time.sleep(0.002)
+        assert chunks == [b"one", b"two"]  # datagram boundaries kept
         listener.write(b"back")
         assert read_until(sender, 4) == b"back"
     finally:
@@ -52,7 +61,7 @@ def test_udpout_before_the_peer_listens_does_not_raise() -> None:
     try:
         sender.write(b"x")
         sender.write(b"y")
-        assert sender.read() == b""
+        assert sender.read() == []
     finally:
         sender.close()
 
