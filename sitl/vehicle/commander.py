@@ -165,7 +165,7 @@ class Commander:
         """Climb to ``altitude_m`` above home (None: MIS_TAKEOFF_ALT) over the current spot."""
         if not self.armed:
             return Result.DENIED if self._px4 else Result.FAILED
-        if not self._px4 and (self.mode != "GUIDED" or not self.landed):
+        if not self._px4 and (self.mode != self.personality.track_mode or not self.landed):
             return Result.FAILED
         if altitude_m is None:
             altitude_m = self.params.takeoff_altitude_m

@@ -33,9 +33,6 @@ class GaussMarkov3:
         self._index = 0
         self.value = [0.0, 0.0, 0.0]
 
-    def reset(self) -> None:
-        self.value = [0.0, 0.0, 0.0]
-
     def step(self) -> list[float]:
         if not self._active:
             return self.value

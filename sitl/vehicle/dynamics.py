@@ -61,7 +61,6 @@ class Multirotor:
         self.motors = [0.0, 0.0, 0.0, 0.0]
         self.on_ground = True
         self.touchdown_speed_mps = 0.0
-        self.accel_ned = [0.0, 0.0, 0.0]
 
     def mix(self, thrust_n: float, tx: float, ty: float, tz: float) -> list[float]:
         """Motor thrusts for a collective thrust and body torques; roll/pitch win over yaw."""
@@ -119,9 +118,7 @@ class Multirotor:
                 roll, pitch, yaw = euler_from_quaternion(qw, qx, qy, qz)
                 if roll or pitch:
                     self.q = quaternion_from_euler(0.0, 0.0, yaw)
-                self.accel_ned = [0.0, 0.0, 0.0]
                 return
-        self.accel_ned = [acc_x, acc_y, acc_z]
         vx += acc_x * dt
         vy += acc_y * dt
         vz += acc_z * dt

@@ -135,10 +135,6 @@ class MavlinkEndpoint:
         self._interval_s[name] = interval_s
         self._next_due[name] = self._v.time_s if math.isfinite(interval_s) else math.inf
 
-    def stream_rate_hz(self, name: str) -> float:
-        interval = self._interval_s.get(name, math.inf)
-        return 0.0 if not math.isfinite(interval) else 1.0 / interval
-
     def send_due(self) -> None:
         """Send every stream whose next time has come (simulated time)."""
         now = self._v.time_s + 1e-9
