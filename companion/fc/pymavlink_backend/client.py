@@ -71,6 +71,7 @@ class PymavlinkFlightController(FlightController):
                  source_system: int = 245,
                  source_component: int = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER,
                  target_system: int | None = None,
+                 target_component: int = mavlink.MAV_COMP_ID_AUTOPILOT1,
                  setpoint_rate_hz: float = 20.0,
                  setpoint_timeout_s: float = 1.0,
                  offboard_warmup_s: float = 1.0,
@@ -109,6 +110,7 @@ class PymavlinkFlightController(FlightController):
         self._mav = mavlink.MAVLink(transport, source_system, source_component)
         self._mav.robust_parsing = True  # corrupt bytes become BAD_DATA, never an exception
         self._wanted_system = target_system
+        self._wanted_component = target_component
         self._setpoint_rate_hz = setpoint_rate_hz
         self._setpoint_timeout_s = setpoint_timeout_s
         self._warmup_s = offboard_warmup_s
@@ -197,8 +199,10 @@ class PymavlinkFlightController(FlightController):
 
     def _consider_heartbeat(self, msg, source: tuple[int, int], now: float) -> None:
         personality = personality_for(msg.autopilot)
-        wanted = self._wanted_system in (None, source[0])
-        if personality is None or msg.type in _NON_AUTOPILOT_TYPES or not wanted:
+        # the autopilot itself: PX4 also sends HEARTBEATs for its camera, gimbal, ... components
+        wanted = (self._wanted_system in (None, source[0]) and source[1] == self._wanted_component
+                  and msg.type not in _NON_AUTOPILOT_TYPES)
+        if personality is None or not wanted:
             self._heard.add(f"system {source[0]} component {source[1]} "
                             f"({_enum_name('MAV_AUTOPILOT', msg.autopilot, 'MAV_AUTOPILOT_')})")
             return

@@ -19,10 +19,18 @@ ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 
 def test_connect_detects_the_autopilot_and_ignores_other_heartbeats(scripted) -> None:
     fc, peer = scripted(connect=False)
+    peer.heartbeats = False
     gcs = mavlink.MAVLink(peer, 255, 190)  # a ground station on the same link comes first
     gcs.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    camera = mavlink.MAVLink(peer, 1, mavlink.MAV_COMP_ID_CAMERA)  # PX4's own camera component
+    camera.heartbeat_send(mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 0)
+    fc.clock.sleep(0.02)
+    fc.poll()
     with pytest.raises(NotConnectedError, match="call connect"):
         fc.arm()
+    with pytest.raises(NotConnectedError):
+        fc.autopilot  # noqa: B018 -- neither of those is the autopilot
+    peer.heartbeats = True
     fc.connect(timeout_s=3.0)
     assert fc.autopilot == "px4" and fc.telemetry.mode == "AUTO.LOITER"
     assert fc.telemetry.armed is False
