@@ -1,7 +1,8 @@
 """The flight controller's latest state as a plain value, independent of the MAVLink library.
 
-Every field is None until its first message arrives; each group carries the clock time
-(``Clock.now()``) at which the client received it, so a caller can judge freshness.
+Every field is None (the landed state UNDEFINED) until its first message arrives; each group
+carries the clock time (``Clock.now()``) at which the client received it, so a caller can judge
+freshness.
 """
 
 from __future__ import annotations
