@@ -112,6 +112,11 @@ class Firmware:
         return self._mode
 
     @property
+    def waiting_frames(self) -> int:
+        """Frames received and not yet started (the cycle in progress not included)."""
+        return len(self._waiting)
+
+    @property
     def decoder(self) -> PcFrameDecoder:
         """The PC-frame decoder, whose counters say how much noise the line carried."""
         return self._decoder

@@ -22,6 +22,8 @@ logger = logging.getLogger(__name__)
 
 # Wait this long per turn for a source that cannot be waited on (an OpenCV capture thread).
 POLL_S = 0.005
+# Lockstep frames the twin accepts ahead of the one in progress before it pushes back.
+LOCKSTEP_BACKLOG = 8
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -73,16 +75,15 @@ def serve(link: object, link_fd: int | None, source: FrameSource | None,
 
     ``link_fd``, when known, lets the loop sleep in ``select`` until a byte or a frame comes;
     without it the loop waits on the link's read timeout instead.
-    In lockstep a frame is taken from the source only when the firmware waits for one (or is
-    idle, to discard it), so the transport's back-pressure reaches the sender; in real time every
-    frame is taken at once and the firmware keeps the newest.
+    In lockstep frames are taken from the source while fewer than ``LOCKSTEP_BACKLOG`` wait in
+    the firmware, so a PC may send a few frames ahead of its answers; beyond that the transport
+    pushes back on the sender. In real time every frame is taken at once and the firmware keeps
+    the newest.
     """
-    from zynq.firmware import FirmwareState
     from zynq.video import FrameMode
     while True:
         wants_frame = source is not None and (
-            firmware.mode is FrameMode.LATEST
-            or firmware.state in (FirmwareState.IDLE, FirmwareState.WAIT_FRAME))
+            firmware.mode is FrameMode.LATEST or firmware.waiting_frames < LOCKSTEP_BACKLOG)
         busy = False
         data = link.read_available() if link_fd is not None else link.read(POLL_S)
         if data:
