@@ -30,6 +30,9 @@ def test_connect_detects_the_autopilot_and_ignores_other_heartbeats(scripted) ->
         fc.arm()
     with pytest.raises(NotConnectedError):
         fc.autopilot  # noqa: B018 -- neither of those is the autopilot
+    with pytest.raises(FlightControllerTimeout, match=(
+            r"heard only system 1 component 100 \(PX4\), system 255 component 190 \(INVALID\)")):
+        fc.connect(timeout_s=0.2)
     peer.heartbeats = True
     fc.connect(timeout_s=3.0)
     assert fc.autopilot == "px4" and fc.telemetry.mode == "AUTO.LOITER"
