@@ -13,7 +13,7 @@ import socket
 import time
 
 from sitl.vehicle import SimulatedVehicle
-from sitl.vehicle.endpoint import LOCKSTEP_STREAM_RATES_HZ
+from sitl.vehicle.streams import LOCKSTEP_STREAM_RATES_HZ
 from sitl.vehicle.setpoints import FRAME_BODY_NED, resolve_target
 
 

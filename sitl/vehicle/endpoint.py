@@ -26,6 +26,7 @@ from sitl.vehicle.commander import Result
 from sitl.vehicle.personality import px4_custom_mode
 from sitl.vehicle.range_sensor import distance_sensor_cm
 from sitl.vehicle.setpoints import resolve_target
+from sitl.vehicle.streams import PX4_STREAM_RATES_HZ
 from sitl.vehicle.transport import UdpLink
 
 if TYPE_CHECKING:
@@ -33,19 +34,6 @@ if TYPE_CHECKING:
 
 logger = logging.getLogger(__name__)
 
-# PX4 v1.16 SITL, offboard link (DESIGN), in Hz.
-PX4_STREAM_RATES_HZ: dict[str, float] = {
-    "HEARTBEAT": 1.0, "SYS_STATUS": 5.0, "EXTENDED_SYS_STATE": 5.0, "ATTITUDE": 100.0,
-    "ATTITUDE_QUATERNION": 50.0, "GLOBAL_POSITION_INT": 50.0, "LOCAL_POSITION_NED": 30.0,
-    "DISTANCE_SENSOR": 10.0, "ALTITUDE": 10.0, "HOME_POSITION": 0.5,
-}
-# A lighter set for long lockstep campaigns; SET_MESSAGE_INTERVAL still changes any of them.
-LOCKSTEP_STREAM_RATES_HZ: dict[str, float] = {
-    **PX4_STREAM_RATES_HZ, "ATTITUDE": 50.0, "ATTITUDE_QUATERNION": 10.0,
-    "GLOBAL_POSITION_INT": 10.0, "SYS_STATUS": 1.0,
-}
-ARDUPILOT_STREAM_RATES_HZ: dict[str, float] = {name: 0.0 for name in PX4_STREAM_RATES_HZ} | {
-    "HEARTBEAT": 1.0}
 # REQUEST_DATA_STREAM groups (ArduPilot's), by MAV_DATA_STREAM id.
 _DATA_STREAM_GROUPS = {
     mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "EXTENDED_SYS_STATE"),
@@ -93,7 +81,7 @@ def _param_name(raw: str | bytes) -> str:
 
 class MavlinkEndpoint:
     def __init__(self, vehicle: "SimulatedVehicle", link: UdpLink,
-                 stream_rates_hz: Mapping[str, float] | None = None,
+                 stream_rates_hz: Mapping[str, float],
                  system_id: int = 1, component_id: int = 1) -> None:
         self._v = vehicle
         self._link = link
@@ -101,15 +89,7 @@ class MavlinkEndpoint:
         self._mav = mavlink2.MAVLink(link, srcSystem=system_id, srcComponent=component_id)
         self.system_id, self.component_id = system_id, component_id
         self.stats: Counter[str] = Counter()
-        defaults = PX4_STREAM_RATES_HZ if self._px4 else ARDUPILOT_STREAM_RATES_HZ
-        rates = dict(defaults)
-        for name, hz in (stream_rates_hz or {}).items():
-            if name not in defaults:
-                raise ValueError(f"unknown telemetry stream {name!r}; streams: {sorted(defaults)}")
-            if not (math.isfinite(hz) and hz >= 0):
-                raise ValueError(f"stream rate of {name} must be >= 0 Hz, got {hz}")
-            rates[name] = hz
-        self._default_rates = rates
+        self._default_rates = dict(stream_rates_hz)
         self._senders: dict[str, Callable[[], None]] = {
             "HEARTBEAT": self._send_heartbeat, "SYS_STATUS": self._send_sys_status,
             "EXTENDED_SYS_STATE": self._send_extended_sys_state, "ATTITUDE": self._send_attitude,
@@ -121,16 +101,12 @@ class MavlinkEndpoint:
             "AUTOPILOT_VERSION": self._send_autopilot_version,
         }
         self._ids = {name: getattr(mavlink2, f"MAVLINK_MSG_ID_{name}") for name in self._senders}
-        self.reset_streams()
-
-    # ------------------------------------------------------------------ streams
-    def reset_streams(self) -> None:
-        """Back to the boot-time stream set (on vehicle reset)."""
         self._interval_s: dict[str, float] = {}
         self._next_due: dict[str, float] = {}
         for name, hz in self._default_rates.items():
             self._set_interval(name, 1.0 / hz if hz > 0 else math.inf)
 
+    # ------------------------------------------------------------------ streams
     def _set_interval(self, name: str, interval_s: float) -> None:
         self._interval_s[name] = interval_s
         self._next_due[name] = self._v.time_s if math.isfinite(interval_s) else math.inf

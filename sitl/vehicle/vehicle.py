@@ -32,6 +32,7 @@ from sitl.vehicle.params import VehicleParams
 from sitl.vehicle.personality import personality_named
 from sitl.rangefinder import Rangefinder, RangefinderParams
 from sitl.vehicle.range_sensor import PX4_SIH_RANGEFINDER
+from sitl.vehicle.streams import stream_rates
 from sitl.vehicle.transport import UdpLink, parse_link_url
 
 logger = logging.getLogger(__name__)
@@ -54,7 +55,7 @@ class SimulatedVehicle:
         self.rangefinder_params = rangefinder or PX4_SIH_RANGEFINDER
         self.personality = personality_named(autopilot)
         self._link_address = parse_link_url(mavlink_url) if mavlink_url is not None else None
-        self._stream_rates = dict(stream_rates_hz or {})
+        self._stream_rates = stream_rates(self.personality.name, stream_rates_hz)
         self._seed = int(seed)
         self._h = 1.0 / self.params.physics_rate_hz
         self._range_every = max(1, round(self.params.physics_rate_hz / _RANGEFINDER_RATE_HZ))
@@ -67,6 +68,8 @@ class SimulatedVehicle:
         self._endpoint = None
         self._link: UdpLink | None = None
         self._trial = 0
+        self._steps = 0
+        self._requested_s = 0.0
         self.reset(home)
 
     # ------------------------------------------------------------------ lifecycle
@@ -95,10 +98,11 @@ class SimulatedVehicle:
         self.close()
 
     def reset(self, home: Pose | None = None) -> None:
-        """Disarmed on the ground at ``home`` (default: the world origin facing north), boot state.
+        """Disarmed on the ground at ``home`` (default: the world origin facing north), boot mode.
 
-        Each reset starts a new trial with its own random streams derived from the seed, so
-        trial k replays identically whatever came before it.
+        Like PX4 SIH repositioning, not a reboot: simulated time, the MAVLink link and the
+        stream rates a client set carry on (pre-arm readiness too). Each reset starts a new
+        trial whose random streams depend only on (seed, trial number).
         """
         home = home or Pose()
         if not all(math.isfinite(v) for v in (home.north_m, home.east_m, home.yaw_rad)):
@@ -116,12 +120,8 @@ class SimulatedVehicle:
         self._body.reset(home.north_m, home.east_m, home.yaw_rad)
         self._controller.reset(home.yaw_rad)
         self.commander.reset()
-        self._steps = 0
-        self._requested_s = 0.0
         self._est_pos = [0.0, 0.0, 0.0]
         self._est_vel = [0.0, 0.0, 0.0]
-        if self._endpoint is not None:
-            self._endpoint.reset_streams()
 
     # ------------------------------------------------------------------ state
     @property

@@ -122,8 +122,11 @@ def test_estimator_drift_moves_the_vehicle_under_zero_velocity_commands():
 
 def test_reset_puts_the_vehicle_back_on_the_ground_disarmed_at_the_new_home():
     v = hovering()
+    t = v.time_s
     v.reset(Pose(north_m=3.0, east_m=-2.0, yaw_rad=1.0))
-    assert not v.armed and v.landed and v.mode == "POSCTL" and v.time_s == 0.0
+    assert not v.armed and v.landed and v.mode == "POSCTL"
+    assert v.time_s == t  # a reposition, not a reboot: time runs on
     assert v.pose == Pose(3.0, -2.0, 0.0, 0.0, 0.0, 1.0)
     v.advance(1.0)
     assert v.estimated_position_ned == [0.0, 0.0, 0.0]  # local frame origin: the home
+    assert v.commander.arm(v.time_s).value == "accepted"  # pre-arm checks passed long ago

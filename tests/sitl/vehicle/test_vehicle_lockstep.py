@@ -52,3 +52,21 @@ def test_lockstep_clock_drives_the_vehicle():
     clock.sleep(4.0)
     assert math.isclose(v.time_s, clock.now()) and math.isclose(clock.now(), 4.0)
     assert v.commander.arm(v.time_s).value == "accepted"
+
+
+def test_reset_between_trials_keeps_the_link_its_stream_rates_and_the_clock():
+    for client in connect("px4"):
+        v = client.vehicle
+        client.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                       200_000)
+        client.run(4.0)
+        client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        client.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, NAN)
+        client.run(3.0)
+        last_ms = [m for m in client.received if m.get_type() == "ATTITUDE"][-1].time_boot_ms
+        v.reset()
+        got = client.run(1.0)
+        assert not v.armed and v.pose.altitude_m == 0.0
+        assert sum(1 for m in got if m.get_type() == "LOCAL_POSITION_NED") in (5, 6)
+        assert min(m.time_boot_ms for m in got if m.get_type() == "ATTITUDE") > last_ms
+        assert client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED

@@ -61,3 +61,12 @@ def test_advance_before_open_is_refused_but_no_link_needs_no_open():
     assert offline.time_s == pytest.approx(0.1)
     with pytest.raises(ValueError):
         offline.advance(float("nan"))
+
+
+def test_stream_rate_overrides_are_checked_in_the_constructor():
+    with pytest.raises(ValueError, match="unknown telemetry stream"):
+        SimulatedVehicle(mavlink_url=None, stream_rates_hz={"VFR_HUD": 4.0})
+    with pytest.raises(ValueError, match=">= 0 Hz"):
+        SimulatedVehicle(mavlink_url=None, stream_rates_hz={"ATTITUDE": -1.0})
+    with pytest.raises(ValueError, match="personality"):
+        SimulatedVehicle(mavlink_url=None, autopilot="betaflight")
