@@ -48,7 +48,7 @@ from protocol.messages import (
     VelocitySetpoint,
     YawRateSetpoint,
 )
-from zynq.video import FrameMode, FrameSink, VideoFrame
+from zynq.video import FrameMode, FrameSink, VideoError, VideoFrame
 
 logger = logging.getLogger(__name__)
 
@@ -191,9 +191,9 @@ class DutLink:
         """
         if not self._running:
             raise DutLinkError("DUT link is not started (call start() first)")
-        frame_id = self._send_frame(image, t_s, keep_older=True)
         waited = self.timeout_s if timeout_s is None else timeout_s
         deadline = time.monotonic() + waited
+        frame_id, video_error = self._send_frame(image, t_s, keep_older=True)
         while (remaining := deadline - time.monotonic()) > 0:
             for reply in self._service(self._read(remaining), altitude_m):
                 if reply.frame_id == frame_id:
@@ -201,9 +201,10 @@ class DutLink:
                 self.unexpected += 1
                 logger.warning("dropped a late reply to frame %d", reply.frame_id)
         last = "nothing" if self.last_message is None else repr(self.last_message)
+        why = f"; video: {video_error}" if video_error else ""
         raise DutTimeoutError(
-            f"DUT gave no reply to frame {frame_id} within {waited:g} s (last message: {last})",
-            "reply", waited)
+            f"DUT gave no reply to frame {frame_id} within {waited:g} s (last message: {last}"
+            f"{why})", "reply", waited)
 
     def push(self, image: np.ndarray, t_s: float, altitude_m: float) -> list[DutReply]:
         """Real time: send the newest frame, answer pending requests, return replies that arrived."""
@@ -213,17 +214,33 @@ class DutLink:
         return self.poll(altitude_m)
 
     def poll(self, altitude_m: float, timeout_s: float = 0.0) -> list[DutReply]:
-        """Real time, between frames: answer what the DUT asked, return the replies that arrived."""
-        return self._service(self._read(timeout_s), altitude_m)
+        """Real time, between frames: answer what the DUT asked, return the replies that arrived.
 
-    def _send_frame(self, image: np.ndarray, t_s: float, keep_older: bool) -> int:
+        Waits up to ``timeout_s`` for the first bytes, then takes what keeps arriving at once
+        (an in-process twin answers each of our answers immediately).
+        """
+        replies = []
+        messages = self._read(timeout_s)
+        while messages:
+            replies += self._service(messages, altitude_m)
+            messages = self._read(0.0)
+        return replies
+
+    def _send_frame(self, image: np.ndarray, t_s: float, keep_older: bool
+                    ) -> tuple[int, VideoError | None]:
+        """Send a frame; a video failure is returned, not raised: like a board whose HDMI input
+        is dead, the DUT then stays silent and the caller's wait ends in its timeout."""
         frame = VideoFrame(self._next_id, t_s, image)
         self._next_id += 1
         if not keep_older:
             self._unasked.clear()
         self._unasked.append((frame.frame_id, time.monotonic()))
-        self._video.send(frame)
-        return frame.frame_id
+        try:
+            self._video.send(frame)
+        except VideoError as exc:
+            logger.warning("frame %d not delivered: %s", frame.frame_id, exc)
+            return frame.frame_id, exc
+        return frame.frame_id, None
 
     def _read(self, timeout_s: float) -> list[DutMessage]:
         messages = self._decoder.feed(self._link.read(min(max(timeout_s, 0.0), READ_SLICE_S)))

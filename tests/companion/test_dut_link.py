@@ -1,0 +1,227 @@
+"""The companion's DUT link against the in-process twin, the twin process over a pty, and faults."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from companion.dut_link import (
+    DutLink,
+    DutLinkError,
+    DutTimeoutError,
+    InProcessTwin,
+    TwinProcess,
+    open_in_process_twin,
+    open_serial_dut,
+)
+from protocol.serial_link import PtyPair
+from sitl.camera import Camera, CameraParams
+from sitl.marker import expected_sizes_px
+from sitl.pose import Pose
+from sitl.world import World
+from zynq.firmware import Firmware, default_firmware
+from zynq.measurement import PadMeasurement
+from zynq.video import FrameMode, LocalFrameChannel
+
+ALTITUDE_M = 6.0
+
+
+@pytest.fixture(scope="module")
+def images() -> list[np.ndarray]:
+    """The pad in view from a few poses around it, as the simulated camera renders it."""
+    camera = Camera(CameraParams(), World(seed=5))
+    poses = [Pose.from_cli(-0.6, -0.8, ALTITUDE_M, 15.0), Pose.from_cli(0.4, 0.3, ALTITUDE_M, -30.0),
+             Pose.from_cli(0.0, 0.0, ALTITUDE_M, 0.0)]
+    return [camera.render_gray(pose) for pose in poses]
+
+
+def fly(link: DutLink, images: list[np.ndarray], repeats: int = 2) -> list[tuple]:
+    link.start()
+    replies = [link.exchange(image, 0.1 * i, ALTITUDE_M)
+               for i, image in enumerate(images * repeats)]
+    link.stop()
+    return [(r.frame_id, r.land, r.vx_m_s, r.vy_m_s, r.vz_m_s, r.yaw_rate_deg_s) for r in replies]
+
+
+def test_lockstep_with_the_in_process_twin_is_deterministic(images) -> None:
+    first, second = open_in_process_twin(), open_in_process_twin()
+    a, b = fly(first, images), fly(second, images)
+    assert a == b
+    assert [r[0] for r in a] == list(range(len(images) * 2))
+    assert not any(r[1] for r in a)
+    assert a[0][5] < -1.0                    # yawed clockwise of the pad: turn back
+    assert first.bad_messages == 0 and not first.running
+
+
+def test_figures_answer_the_altitude(images) -> None:
+    """The twin's detector gets the sizes for the altitude the link sent."""
+    seen = []
+
+    class Spy:
+        def measure(self, frame, ring_px, square_px):
+            seen.append((ring_px, square_px))
+            return None
+
+    from zynq.controller import LandingController
+
+    twin = InProcessTwin(Firmware(Spy(), LandingController(), FrameMode.EVERY))
+    link = DutLink(twin, twin)
+    link.start()
+    for altitude in (9.87, 3.0):
+        link.exchange(images[0], 0.0, altitude)
+    assert seen == [expected_sizes_px(9.87), expected_sizes_px(3.0)]
+
+
+@dataclass
+class Command:
+    vx_m_s: float = 0.0
+    vy_m_s: float = 0.0
+    vz_m_s: float = 0.0
+    yaw_rate_deg_s: float = 0.0
+    land: bool = False
+
+
+class LandBelow:
+    """A controller that lands under 1 m (the real one needs a whole descent to get there)."""
+
+    def reset(self) -> None:
+        pass
+
+    def update(self, measurement, altitude_m, t_s) -> Command:
+        return Command(vz_m_s=0.5, land=altitude_m < 1.0)
+
+
+class NoPad:
+    def measure(self, frame, ring_px, square_px) -> PadMeasurement | None:
+        return None
+
+
+def test_land_reply_ends_the_run(images) -> None:
+    twin = InProcessTwin(Firmware(NoPad(), LandBelow(), FrameMode.EVERY))
+    link = DutLink(twin, twin)
+    link.start()
+    assert link.exchange(images[0], 0.0, 2.0).vz_m_s == 0.5
+    reply = link.exchange(images[0], 0.1, 0.8)
+    assert reply.land and reply.frame_id == 1 and reply.latency_s >= 0
+    assert not link.running
+    with pytest.raises(DutLinkError, match="not started"):
+        link.exchange(images[0], 0.2, 0.8)
+
+
+class Lossy:
+    """A byte link that loses the first ``drop`` writes (a DUT still booting) and injects noise
+    at the start of every line it delivers (garbage between messages)."""
+
+    def __init__(self, inner: InProcessTwin, drop: int, noise: bytes,
+                 rng: np.random.Generator) -> None:
+        self.inner, self.drop, self.noise, self.rng = inner, drop, noise, rng
+        self.injected = 0
+
+    def write(self, data: bytes) -> None:
+        if self.drop > 0:
+            self.drop -= 1
+            return
+        self.inner.write(data)
+
+    def read(self, timeout: float) -> bytes:
+        out = b""
+        for line in self.inner.read(timeout).splitlines(keepends=True):
+            junk = self.noise[: int(self.rng.integers(0, len(self.noise) + 1))]
+            self.injected += len(junk)
+            out += junk + line
+        return out
+
+    def close(self) -> None:
+        pass
+
+
+def test_trigger_retries_and_noise_is_counted(images) -> None:
+    twin = InProcessTwin(default_firmware(FrameMode.EVERY))
+    lossy = Lossy(twin, drop=2, noise=b"\x00\xfe#%?", rng=np.random.default_rng(7))
+    link = DutLink(lossy, twin, retry_s=0.05)
+    link.start(timeout_s=2.0)                 # T111 sent three times, the third one heard
+    noisy = [link.exchange(image, 0.1 * i, ALTITUDE_M) for i, image in enumerate(images)]
+    clean = fly(open_in_process_twin(), images, repeats=1)
+    assert [(r.frame_id, r.vx_m_s, r.vy_m_s, r.yaw_rate_deg_s) for r in noisy] == \
+        [(c[0], c[2], c[3], c[5]) for c in clean]
+    assert lossy.injected > 0 and link.bad_messages == lossy.injected
+
+
+def test_unanswered_trigger_times_out() -> None:
+    twin = InProcessTwin(default_firmware(FrameMode.EVERY))
+    link = DutLink(Lossy(twin, drop=10**6, noise=b"", rng=np.random.default_rng(0)), twin,
+                   retry_s=0.05)
+    started = time.monotonic()
+    with pytest.raises(DutTimeoutError, match="T111 with t:1") as caught:
+        link.start(timeout_s=0.3)
+    assert 0.3 <= time.monotonic() - started < 2.0
+    assert caught.value.waiting_for == "t:1"
+
+
+def test_serial_port_with_nobody_behind_it_times_out() -> None:
+    """A real pty with no DUT on the other end: a clear timeout, not a hang."""
+    with PtyPair() as pty:
+        link = open_serial_dut(pty.pc_path, LocalFrameChannel(), retry_s=0.05)
+        with link, pytest.raises(DutTimeoutError, match="within 0.3 s"):
+            link.start(timeout_s=0.3)
+
+
+def test_real_time_push_with_the_in_process_twin(images) -> None:
+    twin = InProcessTwin(default_firmware(FrameMode.LATEST))
+    link = DutLink(twin, twin)
+    link.start()
+    replies = []
+    for i in range(6):
+        replies += link.push(images[i % len(images)], 0.05 * i, ALTITUDE_M)
+    # The synchronous twin answers each frame within the same push.
+    assert [r.frame_id for r in replies] == list(range(6))
+    assert link.bad_messages == 0
+
+
+@pytest.fixture(scope="module")
+def twin_process():
+    with TwinProcess(lockstep=True, timeout_s=5.0) as twin:
+        yield twin
+
+
+def test_lockstep_over_a_pty_matches_the_in_process_twin(twin_process, images) -> None:
+    link = twin_process.link
+    over_pty = fly(link, images)
+    in_process = fly(open_in_process_twin(), images)
+    assert over_pty == in_process
+    assert link.bad_messages == 0
+    link.start()
+    assert 0 < link.exchange(images[0], 0.0, ALTITUDE_M).latency_s < 5.0
+    link.stop()
+
+
+def test_real_time_over_a_pty_returns_replies_for_pushed_frames(images) -> None:
+    with TwinProcess(lockstep=False) as twin:
+        link = twin.link
+        link.start(timeout_s=10.0)
+        replies, sent = [], 0
+        deadline = time.monotonic() + 10.0
+        while len(replies) < 3 and time.monotonic() < deadline:
+            replies += link.push(images[sent % len(images)], 0.03 * sent, ALTITUDE_M)
+            sent += 1
+            replies += link.poll(ALTITUDE_M, timeout_s=0.03)
+        link.stop()
+    assert len(replies) >= 3
+    ids = [r.frame_id for r in replies]
+    assert ids == sorted(set(ids)) and ids[-1] < sent
+    assert all(0 < r.latency_s < 5.0 for r in replies)
+
+
+def test_a_killed_twin_process_gives_a_timeout(images) -> None:
+    with TwinProcess(lockstep=True, timeout_s=0.5) as twin:
+        link = twin.link
+        link.start(timeout_s=10.0)
+        link.exchange(images[0], 0.0, ALTITUDE_M, timeout_s=10.0)
+        twin.kill()
+        started = time.monotonic()
+        with pytest.raises(DutTimeoutError, match="no reply to frame 1 within 0.5 s"):
+            link.exchange(images[1], 0.1, ALTITUDE_M)
+        assert time.monotonic() - started < 3.0
