@@ -1,6 +1,6 @@
 """Benchmark of the flight-controller client against the built-in vehicle (a script, not a test).
 
-    python tests/companion/fc/bench_fc_client.py [--seconds 20]
+    python benchmarks/bench_fc_client.py [--seconds 20]
 
 Prints, for the PX4 personality in lockstep over real loopback UDP: the wall-clock cost of
 ``send_velocity_body`` (setpoint -> MAVLink bytes on the socket, the companion's part of the
