@@ -56,14 +56,21 @@ def test_dark_figures_are_found_across_a_strong_lighting_gradient() -> None:
 def test_low_contrast_blocks_inherit_then_fall_back_to_background() -> None:
     lo = np.full((5, 7), 100, np.uint8)
     hi = lo + 10
-    lo[2, 1] = 60   # one block with contrast: threshold 85, dark side 60
+    lo[2, 1] = 20   # one block with contrast: threshold 65, dark side 20
     params = PipelineParams(min_contrast=24, fill_passes=2)
     thr = block_thresholds(lo, hi, params)
-    assert thr[2, 1] == 85
-    assert thr[1, 0] == thr[3, 2] == 85        # lighter blocks one block away inherit
-    assert thr[0, 3] == thr[4, 3] == 85        # and two blocks away
+    assert thr[2, 1] == 65
+    assert thr[1, 0] == thr[3, 2] == 65        # lighter blocks one block away inherit
+    assert thr[0, 3] == thr[4, 3] == 65        # and two blocks away
     assert thr[2, 4] == 0 and thr[0, 6] == 0    # further: background
     assert np.all(block_thresholds(hi - 5, hi, params) == 0)  # no contrast anywhere
+
+
+def test_contrast_must_also_be_relative_to_the_block_brightness() -> None:
+    lo = np.array([[150, 20]], np.uint8)
+    hi = np.array([[220, 90]], np.uint8)  # both 70 levels; 0.32 and 0.78 of their max
+    thr = block_thresholds(lo, hi, PipelineParams(min_contrast=32, fill_passes=0))
+    assert thr.tolist() == [[0, 55]]
 
 
 def test_dark_interior_inherits_but_darker_ground_is_background() -> None:

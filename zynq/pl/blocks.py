@@ -19,9 +19,10 @@ def block_thresholds(block_min: np.ndarray, block_max: np.ndarray,
     ``(max - min) * 256 >= min_relative_contrast * max``) takes the mid-range
     ``(min + max) >> 1``. A low-contrast block is decided pass by pass from the blocks around it
     that already hold a threshold (``t`` = floor mean of their thresholds, ``d`` = of their dark
-    levels): if it is no darker than ``t`` (``min >= t``) or as dark as their dark side
-    (``max < d + min_contrast``, the inside of a large figure) it inherits ``t`` and becomes a
-    source for the next pass; otherwise (darker ground under uneven light) it is background.
+    levels): if it reaches ``t`` (``max >= t``: lighter, or a sliver of an edge) or stays nearer
+    their dark side than ``t`` (``2 max < d + t``: the inside of a large figure) it inherits
+    ``t`` and becomes a source for the next pass; otherwise (a uniform block darker than the
+    threshold but not figure-dark: ground in shadow or under uneven light) it is background.
     Blocks still undecided after ``fill_passes`` passes are background too. Background = 0:
     no pixel is below it, nor below any blend of zeros.
     """
@@ -40,7 +41,7 @@ def block_thresholds(block_min: np.ndarray, block_max: np.ndarray,
         reach = ~decided & (count > 0)
         inherited = total_thr // np.maximum(count, 1)
         dark_side = total_dark // np.maximum(count, 1)
-        inherit = reach & ((lo >= inherited) | (hi < dark_side + params.min_contrast))
+        inherit = reach & ((hi >= inherited) | (2 * hi < dark_side + inherited))
         thr = np.where(inherit, inherited, thr)
         dark = np.where(inherit, dark_side, dark)
         source |= inherit

@@ -133,7 +133,8 @@ class PadClassifier:
         chosen = None
         for ring in rings:
             offset = math.hypot(ring.cx - mid_x, ring.cy - mid_y)
-            if offset > g.shape_tolerance * radius * 0.5 + g.slack_px or _near(
+            # Under tilt the ring's centroid leaves the pad's centre (the perspective bias).
+            if offset > g.shape_tolerance * radius + g.slack_px or _near(
                     (ring.width + ring.height) / 4.0, radius, g.shape_tolerance,
                     g.slack_px) is None:
                 continue
