@@ -1,0 +1,133 @@
+"""The companion's video link: camera feed, recorder, fan-out, and the full-screen display."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from companion.video import (
+    CameraFeed,
+    DisplayOutput,
+    DisplayUnavailableError,
+    VideoFanout,
+    VideoRecorder,
+)
+from sitl.camera import Camera, CameraParams
+from sitl.pose import Pose
+from sitl.world import World
+from zynq.video import LocalFrameChannel, VideoError, VideoFrame
+
+
+def test_camera_feed_renders_grey_or_colour() -> None:
+    camera = Camera(CameraParams(width_px=320, height_px=180), World(seed=2))
+    pose = Pose.from_cli(0.0, 0.0, 4.0, 0.0)
+    grey, colour = CameraFeed(camera).render(pose), CameraFeed(camera, grey=False).render(pose)
+    assert grey.shape == (180, 320) and colour.shape == (180, 320, 3)
+    assert grey.dtype == colour.dtype == np.uint8
+    # The pad is dark on a lighter sheet: the centre of a centred view is not uniform.
+    assert grey[60:120, 120:200].std() > 10
+
+
+@pytest.mark.parametrize("name", ["run.mp4", "run.avi"])
+def test_recorder_writes_a_readable_video(tmp_path: Path, name: str) -> None:
+    path = tmp_path / name
+    levels = [20, 90, 160, 230, 60]
+    with VideoRecorder(path, fps=25.0) as recorder:
+        for i, level in enumerate(levels):
+            image = np.full((96, 128), level, dtype=np.uint8)
+            image[:, :16] = 255 - level  # some structure, so the codec has edges to keep
+            recorder.send(VideoFrame(i, i / 25.0, image))
+    assert recorder.frames_written == len(levels)
+    capture = cv2.VideoCapture(str(path))
+    assert capture.isOpened()
+    assert capture.get(cv2.CAP_PROP_FPS) == pytest.approx(25.0, abs=0.5)
+    read = []
+    while True:
+        ok, image = capture.read()
+        if not ok:
+            break
+        read.append(image)
+    capture.release()
+    assert len(read) == len(levels)
+    assert read[0].shape == (96, 128, 3)
+    for image, level in zip(read, levels):
+        assert abs(float(image[:, 32:].mean()) - level) < 6
+
+
+def test_recorder_rejects_bad_names_and_size_changes(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="must end in"):
+        VideoRecorder(tmp_path / "run.gif")
+    with VideoRecorder(tmp_path / "run.avi") as recorder:
+        recorder.send(VideoFrame(0, 0.0, np.zeros((10, 10), dtype=np.uint8)))
+        with pytest.raises(VideoError, match="10x10"):
+            recorder.send(VideoFrame(1, 0.0, np.zeros((12, 10), dtype=np.uint8)))
+
+
+def test_recorder_into_a_missing_folder_fails_clearly(tmp_path: Path) -> None:
+    recorder = VideoRecorder(tmp_path / "no" / "such" / "dir" / "run.avi")
+    with pytest.raises(VideoError, match="cannot write video file"):
+        recorder.send(VideoFrame(0, 0.0, np.zeros((10, 10), dtype=np.uint8)))
+
+
+def test_fanout_feeds_every_sink(tmp_path: Path) -> None:
+    channel = LocalFrameChannel()
+    recorder = VideoRecorder(tmp_path / "copy.avi")
+    fanout = VideoFanout([channel, recorder])
+    frame = VideoFrame(3, 0.3, np.zeros((8, 8), dtype=np.uint8))
+    fanout.send(frame)
+    fanout.close()
+    assert channel.receive() is frame and recorder.frames_written == 1
+
+
+def test_headless_machine_gets_a_clear_one_line_error(monkeypatch) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    with pytest.raises(DisplayUnavailableError, match="DISPLAY is not set") as caught:
+        DisplayOutput().open()
+    assert "\n" not in str(caught.value)
+
+
+def test_unknown_display_gets_a_clear_error() -> None:
+    with pytest.raises(DisplayUnavailableError, match="cannot open display :87"):
+        DisplayOutput(display=":87").open()
+
+
+@pytest.fixture
+def xvfb():
+    """A real X server without a screen (Xvfb), on a display number it picks itself."""
+    if shutil.which("Xvfb") is None:
+        pytest.skip("Xvfb is not installed (apt install xvfb)")
+    read_fd, write_fd = os.pipe()
+    server = subprocess.Popen(["Xvfb", "-displayfd", str(write_fd), "-screen", "0",
+                               "1280x720x24", "-nolisten", "tcp"],
+                              pass_fds=(write_fd,), stderr=subprocess.DEVNULL)
+    os.close(write_fd)
+    with os.fdopen(read_fd) as pipe:
+        number = pipe.readline().strip()
+    try:
+        yield f":{number}"
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+
+
+def test_display_shows_the_frame_on_the_screen(xvfb: str) -> None:
+    from PIL import ImageGrab
+
+    image = np.zeros((720, 1280, 3), dtype=np.uint8)
+    image[:, :640] = (255, 0, 0)        # BGR blue on the left
+    image[200:300, 900:1000] = (0, 200, 0)
+    with DisplayOutput(display=xvfb) as display:
+        display.send(VideoFrame(0, 0.0, np.full((720, 1280), 77, dtype=np.uint8)))
+        display.send(VideoFrame(1, 0.0, image))
+        shot = np.asarray(ImageGrab.grab(xdisplay=xvfb))[:, :, :3]
+    assert shot.shape == (720, 1280, 3)
+    assert np.array_equal(shot[:, :, ::-1], image)  # RGB on screen, 1:1 with the BGR frame
+    assert not display.is_open
+    with pytest.raises(VideoError, match="closed"):
+        display.send(VideoFrame(2, 0.0, image))
