@@ -29,7 +29,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -321,13 +321,23 @@ class InProcessTwin:
         """Nothing to release."""
 
 
+def _with_sinks(sink: FrameSink, extra: Sequence[FrameSink]) -> FrameSink:
+    from companion.video import VideoFanout
+
+    return VideoFanout([sink, *extra]) if extra else sink
+
+
 def open_in_process_twin(mode: FrameMode = FrameMode.EVERY, pipeline: str = "fast",
-                         **link_options: object) -> DutLink:
-    """A DutLink to a fresh twin in this process (``mode`` EVERY for lockstep)."""
+                         video_sinks: Sequence[FrameSink] = (), **link_options: object
+                         ) -> DutLink:
+    """A DutLink to a fresh twin in this process (``mode`` EVERY for lockstep).
+
+    ``video_sinks``: more outputs for the same frames (a :class:`companion.video.VideoRecorder`).
+    """
     from zynq.firmware import default_firmware
 
     twin = InProcessTwin(default_firmware(mode, pipeline))
-    return DutLink(twin, twin, **link_options)
+    return DutLink(twin, _with_sinks(twin, video_sinks), **link_options)
 
 
 def open_serial_dut(url: str, video: FrameSink, baudrate: int = 57600,
@@ -341,18 +351,19 @@ def open_serial_dut(url: str, video: FrameSink, baudrate: int = 57600,
 class TwinProcess:
     """The twin in its own process (``hil-landing dut``) behind a real pty pair and a video socket.
 
-    ``with TwinProcess() as twin: twin.link.start(); twin.link.exchange(...)``. The child is
+    ``with TwinProcess() as twin: twin.link.start(); twin.link.exchange(...)``. ``video_sinks``
+    get the same frames as the twin (a recorder); ``link_options`` go to :class:`DutLink`. The child is
     stopped with SIGINT (a clean Ctrl-C), and killed if it does not exit; :meth:`kill` kills it
     at once (for fault tests).
     """
 
     def __init__(self, lockstep: bool = True, pipeline: str = "fast",
-                 startup_timeout_s: float = 20.0, extra_args: tuple[str, ...] = (),
+                 startup_timeout_s: float = 20.0, video_sinks: Sequence[FrameSink] = (),
                  **link_options: object) -> None:
         self.lockstep = lockstep
         self.pipeline = pipeline
         self.startup_timeout_s = startup_timeout_s
-        self.extra_args = extra_args
+        self.video_sinks = video_sinks
         self.link_options = link_options
         self.process: subprocess.Popen | None = None
         self._link: DutLink | None = None
@@ -374,7 +385,7 @@ class TwinProcess:
 
     def command(self, serial_path: str, socket_path: str) -> list[str]:
         args = [sys.executable, "-m", "companion.cli", "dut", "--serial", serial_path,
-                "--video", f"unix://{socket_path}", "--pipeline", self.pipeline, *self.extra_args]
+                "--video", f"unix://{socket_path}", "--pipeline", self.pipeline]
         return args + (["--lockstep"] if self.lockstep else [])
 
     def open(self) -> None:
@@ -393,8 +404,8 @@ class TwinProcess:
             except BaseException:
                 video.close()
                 raise
-            self._link = DutLink(SerialLink.open(self._pty.pc_path, timeout=0), video,
-                                 **self.link_options)
+            self._link = DutLink(SerialLink.open(self._pty.pc_path, timeout=0),
+                                 _with_sinks(video, self.video_sinks), **self.link_options)
         except BaseException:
             self.close()
             raise

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import pytest
 
@@ -225,3 +226,17 @@ def test_a_killed_twin_process_gives_a_timeout(images) -> None:
         with pytest.raises(DutTimeoutError, match="no reply to frame 1 within 0.5 s"):
             link.exchange(images[1], 0.1, ALTITUDE_M)
         assert time.monotonic() - started < 3.0
+
+
+def test_frames_sent_to_the_twin_can_be_recorded(images, tmp_path) -> None:
+    from companion.video import VideoRecorder
+
+    recorder = VideoRecorder(tmp_path / "landing.avi", fps=10.0)
+    with open_in_process_twin(video_sinks=[recorder]) as link:
+        fly(link, images)
+    assert recorder.frames_written == len(images) * 2
+    capture = cv2.VideoCapture(str(tmp_path / "landing.avi"))
+    assert int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) == len(images) * 2
+    ok, first = capture.read()
+    capture.release()
+    assert ok and first.shape == images[0].shape + (3,)
