@@ -16,8 +16,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--speed-factor", type=float, default=1.0, metavar="N",
                    help="simulated seconds per wall second, like PX4_SIM_SPEED_FACTOR (default 1)")
     p.add_argument("--mavlink", default="udpout:127.0.0.1:14540", metavar="URL",
-                   help="udpout:HOST:PORT (send there, as PX4's offboard link) or "
-                   "udpin:HOST:PORT (listen) (default udpout:127.0.0.1:14540)")
+                   help="udpout:HOST:PORT (send there, as PX4's offboard link), "
+                   "udpin:HOST:PORT (listen) or tcpin:HOST:PORT (serve one TCP client, as "
+                   "ArduPilot SITL's tcp:5760; the clock waits for it) "
+                   "(default udpout:127.0.0.1:14540)")
     p.add_argument("--seed", type=int, default=0, help="seed of wind gusts and estimator drift")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="stop after S wall-clock seconds (default: run until Ctrl-C)")

@@ -27,7 +27,7 @@ from sitl.vehicle.personality import px4_custom_mode
 from sitl.vehicle.range_sensor import distance_sensor_cm
 from sitl.vehicle.setpoints import resolve_target
 from sitl.vehicle.streams import PX4_STREAM_RATES_HZ
-from sitl.vehicle.transport import UdpLink
+from sitl.vehicle.transport import TcpServerLink, UdpLink
 
 if TYPE_CHECKING:
     from sitl.vehicle.vehicle import SimulatedVehicle
@@ -80,7 +80,7 @@ def _param_name(raw: str | bytes) -> str:
 
 
 class MavlinkEndpoint:
-    def __init__(self, vehicle: "SimulatedVehicle", link: UdpLink,
+    def __init__(self, vehicle: "SimulatedVehicle", link: UdpLink | TcpServerLink,
                  stream_rates_hz: Mapping[str, float],
                  system_id: int = 1, component_id: int = 1) -> None:
         self._v = vehicle
@@ -89,6 +89,8 @@ class MavlinkEndpoint:
         self._mav = mavlink2.MAVLink(link, srcSystem=system_id, srcComponent=component_id)
         self.system_id, self.component_id = system_id, component_id
         self.stats: Counter[str] = Counter()
+        self._stream_connection = -1
+        self._stream_parser = None
         self._default_rates = dict(stream_rates_hz)
         self._senders: dict[str, Callable[[], None]] = {
             "HEARTBEAT": self._send_heartbeat, "SYS_STATUS": self._send_sys_status,
@@ -128,12 +130,21 @@ class MavlinkEndpoint:
         self.stats["sent"] += 1
 
     # ------------------------------------------------------------------ inbound
+    def _new_parser(self) -> Any:
+        parser = mavlink2.MAVLink(None, self.system_id, self.component_id)
+        parser.robust_parsing = True
+        return parser
+
     def poll(self) -> None:
-        for datagram in self._link.receive_all():
+        stream = self._link.is_stream
+        received = self._link.receive_all()
+        if stream and self._stream_connection != self._link.connection_count:
+            self._stream_connection = self._link.connection_count
+            self._stream_parser = self._new_parser()  # a new client starts a new byte stream
+        for datagram in received:
             # A datagram holds whole packets: a fresh parser keeps a truncated one from
-            # swallowing the next datagram's packets.
-            parser = mavlink2.MAVLink(None, self.system_id, self.component_id)
-            parser.robust_parsing = True
+            # swallowing the next datagram's packets. A TCP stream needs one parser.
+            parser = self._stream_parser if stream else self._new_parser()
             try:
                 messages = parser.parse_buffer(datagram) or []
             except Exception:  # pymavlink raises bare MAVErrors on garbage: never fatal

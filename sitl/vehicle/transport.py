@@ -1,10 +1,13 @@
-"""UDP datagram transport of the vehicle's MAVLink endpoint, chosen by URL.
+"""Transports of the vehicle's MAVLink endpoint, chosen by URL. Non-blocking; bytes only.
 
 - ``udpout:HOST:PORT`` (PX4 SITL's offboard link style): send to HOST:PORT from an ephemeral
   local port; answers come back to that port. Default ``udpout:127.0.0.1:14540``.
 - ``udpin:HOST:PORT``: bind HOST:PORT and reply to whoever sent last (nothing is sent before
   a peer has spoken).
-``udpout://`` / ``udpin://`` spellings are accepted too. Non-blocking; moves bytes only.
+- ``tcpin:HOST:PORT`` (ArduPilot SITL's ``tcp:5760`` style): listen, serve one client at a
+  time (a new one replaces the old); nothing is sent while no client is connected.
+``scheme://`` spellings are accepted too. UDP links hand back whole datagrams
+(``is_stream`` False); TCP hands back chunks of a byte stream (``is_stream`` True).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ _MAX_DATAGRAM = 65535
 
 @dataclass(frozen=True)
 class LinkAddress:
-    mode: str   # "udpout" | "udpin"
+    mode: str   # "udpout" | "udpin" | "tcpin"
     host: str
     port: int
 
@@ -33,9 +36,9 @@ class LinkAddress:
 
 def parse_link_url(url: str) -> LinkAddress:
     scheme, sep, rest = url.partition(":")
-    if not sep or scheme not in ("udpout", "udpin"):
-        raise VehicleConfigError(
-            f"unsupported MAVLink URL {url!r}: use udpout:HOST:PORT or udpin:HOST:PORT")
+    if not sep or scheme not in ("udpout", "udpin", "tcpin"):
+        raise VehicleConfigError(f"unsupported MAVLink URL {url!r}: use udpout:HOST:PORT, "
+                                 "udpin:HOST:PORT or tcpin:HOST:PORT")
     rest = rest.removeprefix("//")
     host, sep, port_text = rest.rpartition(":")
     try:
@@ -49,8 +52,15 @@ def parse_link_url(url: str) -> LinkAddress:
     return LinkAddress(scheme, host, port)
 
 
+def open_link(address: LinkAddress) -> "UdpLink | TcpServerLink":
+    return TcpServerLink(address) if address.mode == "tcpin" else UdpLink(address)
+
+
 class UdpLink:
     """A non-blocking UDP socket that knows where to send."""
+
+    is_stream = False
+    connected = True  # datagrams need no connection
 
     def __init__(self, address: LinkAddress) -> None:
         self.address = address
@@ -103,3 +113,84 @@ class UdpLink:
 
     def close(self) -> None:
         self._sock.close()
+
+
+class TcpServerLink:
+    """A listening TCP socket with at most one client; ``connection_count`` tells reconnects."""
+
+    is_stream = True
+
+    def __init__(self, address: LinkAddress) -> None:
+        self.address = address
+        self._server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        try:
+            self._server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            self._server.bind((address.host, address.port))
+            self._server.listen(1)
+            self._server.setblocking(False)
+        except OSError:
+            self._server.close()
+            raise
+        self._client: socket.socket | None = None
+        self.connection_count = 0
+        self.send_errors = 0
+
+    @property
+    def local_address(self) -> tuple[str, int]:
+        return self._server.getsockname()
+
+    @property
+    def connected(self) -> bool:
+        self._accept()
+        return self._client is not None
+
+    def _accept(self) -> None:
+        try:
+            client, peer = self._server.accept()
+        except (BlockingIOError, InterruptedError):
+            return
+        if self._client is not None:
+            self._client.close()
+        client.setblocking(False)
+        client.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self._client = client
+        self.connection_count += 1
+        logger.info("MAVLink client connected from %s:%d", *peer)
+
+    def _drop_client(self) -> None:
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+            logger.info("MAVLink client disconnected")
+
+    def receive_all(self) -> list[bytes]:
+        self._accept()
+        out = []
+        while self._client is not None:
+            try:
+                data = self._client.recv(_MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                self._drop_client()
+                break
+            if not data:
+                self._drop_client()
+                break
+            out.append(data)
+        return out
+
+    def write(self, data: bytes) -> None:
+        if self._client is None:
+            return
+        try:
+            self._client.sendall(data)
+        except BlockingIOError:
+            self.send_errors += 1  # the client reads too slowly: drop telemetry, never block
+        except OSError:
+            self.send_errors += 1
+            self._drop_client()
+
+    def close(self) -> None:
+        self._drop_client()
+        self._server.close()

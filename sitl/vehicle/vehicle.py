@@ -33,7 +33,7 @@ from sitl.vehicle.personality import personality_named
 from sitl.rangefinder import Rangefinder, RangefinderParams
 from sitl.vehicle.range_sensor import PX4_SIH_RANGEFINDER
 from sitl.vehicle.streams import stream_rates
-from sitl.vehicle.transport import UdpLink, parse_link_url
+from sitl.vehicle.transport import TcpServerLink, UdpLink, open_link, parse_link_url
 
 logger = logging.getLogger(__name__)
 
@@ -66,7 +66,7 @@ class SimulatedVehicle:
         self.param_table = ParamTable(PX4_PARAMS if self.personality.name == "px4"
                                       else ARDUPILOT_PARAMS)
         self._endpoint = None
-        self._link: UdpLink | None = None
+        self._link: UdpLink | TcpServerLink | None = None
         self._trial = 0
         self._steps = 0
         self._requested_s = 0.0
@@ -78,7 +78,7 @@ class SimulatedVehicle:
         if self._link_address is not None and self._endpoint is None:
             from sitl.vehicle.endpoint import MavlinkEndpoint  # pymavlink only when used
 
-            self._link = UdpLink(self._link_address)
+            self._link = open_link(self._link_address)
             self._endpoint = MavlinkEndpoint(self, self._link, self._stream_rates)
             logger.info("MAVLink %s (local %s:%d), autopilot %s", self._link_address,
                         *self._link.local_address, self.personality.name)
@@ -191,6 +191,11 @@ class SimulatedVehicle:
         return dict(self._endpoint.stats) if self._endpoint is not None else {}
 
     @property
+    def mavlink_connected(self) -> bool:
+        """True when a client can hear the vehicle (always for UDP; a TCP client connected)."""
+        return self._link is not None and self._link.connected
+
+    @property
     def mavlink_local_address(self) -> tuple[str, int] | None:
         return self._link.local_address if self._link is not None else None
 
@@ -246,6 +251,11 @@ class SimulatedVehicle:
         stop_event = stop_event or threading.Event()
         wall0, sim0 = time.monotonic(), self._requested_s
         while not stop_event.is_set():
+            if self._link is not None and not self.mavlink_connected:
+                # As ArduPilot SITL on TCP: the clock stands still until a client connects.
+                wall0, sim0 = time.monotonic(), self._requested_s
+                stop_event.wait(0.01)
+                continue
             target = sim0 + (time.monotonic() - wall0) * speed_factor
             lag = target - self._requested_s
             if lag > _MAX_REALTIME_LAG_S:

@@ -43,6 +43,9 @@ def test_sitl_duration_and_bad_arguments(capsys):
                  "--mavlink", f"udpout:127.0.0.1:{port}"]) == 0
     out = capsys.readouterr().out
     assert "ardupilot vehicle" in out and "stopped at t=" in out
+    # On TCP the clock waits for a client, as ArduPilot SITL's does.
+    assert main(["sitl", "--mavlink", f"tcpin:127.0.0.1:{port}", "--duration", "0.3"]) == 0
+    assert "stopped at t=0.0 s" in capsys.readouterr().out
     assert main(["sitl", "--mavlink", "tcp:127.0.0.1:5760"]) == 2
     assert "MAVLink URL" in capsys.readouterr().err
     assert main(["sitl", "--speed-factor", "0"]) == 2

@@ -21,7 +21,7 @@ def test_urls_parse(url, expected):
     assert parse_link_url(url) == expected
 
 
-@pytest.mark.parametrize("url", ["tcp:127.0.0.1:5760", "udpout:localhost:14540",
+@pytest.mark.parametrize("url", ["tcp:127.0.0.1:5760", "tcpout:127.0.0.1:5760", "udpout:localhost:14540",
                                  "udpout:127.0.0.1", "udpout:127.0.0.1:0",
                                  "udpin:127.0.0.1:70000", "serial:/dev/ttyUSB0"])
 def test_bad_urls_give_a_one_line_error(url):
@@ -70,3 +70,39 @@ def test_stream_rate_overrides_are_checked_in_the_constructor():
         SimulatedVehicle(mavlink_url=None, stream_rates_hz={"ATTITUDE": -1.0})
     with pytest.raises(ValueError, match="personality"):
         SimulatedVehicle(mavlink_url=None, autopilot="betaflight")
+
+
+def test_tcpin_serves_a_pymavlink_tcp_client_like_ardupilot_sitl():
+    from pymavlink import mavutil
+
+    M = mavutil.mavlink
+    port = free_udp_port()  # a free port number; TCP and UDP spaces are separate
+    with SimulatedVehicle(autopilot="ardupilot", mavlink_url=f"tcpin:127.0.0.1:{port}") as v:
+        v.advance(0.1)  # nobody connected: nothing to send, nothing breaks
+        client = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255)
+        try:
+            got = []
+            for _ in range(150):
+                v.advance(0.01)
+                while (msg := client.recv_msg()) is not None:
+                    got.append(msg)
+            assert any(m.get_type() == "HEARTBEAT" for m in got)
+            # Two commands in one TCP write: the stream parser splits them.
+            client.mav.command_long_send(1, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                         M.MAVLINK_MSG_ID_ATTITUDE, 100_000, 0, 0, 0, 0, 0)
+            client.mav.command_long_send(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0,
+                                         M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+            got = []
+            for _ in range(100):
+                v.advance(0.01)
+                while (msg := client.recv_msg()) is not None:
+                    got.append(msg)
+            acks = [m for m in got if m.get_type() == "COMMAND_ACK"]
+            assert [a.result for a in acks] == [M.MAV_RESULT_ACCEPTED] * 2
+            assert 8 <= sum(1 for m in got if m.get_type() == "ATTITUDE") <= 11
+            assert any(m.get_type() == "AUTOPILOT_VERSION" for m in got)
+        finally:
+            client.close()
+        for _ in range(5):
+            v.advance(0.01)  # the client went away: the vehicle carries on
+        assert not v.mavlink_connected
