@@ -101,3 +101,14 @@ def test_bad_parameters_are_rejected() -> None:
         PipelineParams(block_px=1)
     with pytest.raises(ValueError, match="min_contrast"):
         PipelineParams(min_contrast=0)
+
+
+def test_both_neighbour_sums_agree() -> None:
+    from zynq.pl.blocks import neighbour_sum_fast, neighbour_sum_int
+
+    rng = np.random.default_rng(4)
+    for shape in ((18, 32), (1, 1), (3, 1)):
+        values = rng.integers(0, 256, shape).astype(np.int32)
+        assert np.array_equal(neighbour_sum_fast(values), neighbour_sum_int(values))
+    mask = rng.random((18, 32)) < 0.3
+    assert np.array_equal(neighbour_sum_fast(mask), neighbour_sum_int(mask))

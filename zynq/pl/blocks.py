@@ -2,17 +2,44 @@
 
 Both work on the tiny block grid (32x18 at 720p) or on one image axis, so there is nothing a
 streaming datapath would compute differently; the per-pixel work is done by each path itself.
+The one primitive that differs is the 8-neighbour sum: integer adds in the reference, an OpenCV
+box filter in the fast path (tests check they agree).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
+import cv2
 import numpy as np
 
 from zynq.pl.params import WEIGHT_BITS, PipelineParams
 
 
-def block_thresholds(block_min: np.ndarray, block_max: np.ndarray,
-                     params: PipelineParams) -> np.ndarray:
+NeighbourSum = Callable[[np.ndarray], np.ndarray]
+
+
+def neighbour_sum_int(values: np.ndarray) -> np.ndarray:
+    """Sum over each block's 8 neighbours (outside the grid counts 0): integer adds only."""
+    rows, cols = values.shape
+    padded = np.pad(values.astype(np.int32), 1)
+    total = np.zeros((rows, cols), dtype=np.int32)
+    for dy in (0, 1, 2):
+        for dx in (0, 1, 2):
+            if dy != 1 or dx != 1:
+                total += padded[dy:dy + rows, dx:dx + cols]
+    return total
+
+
+def neighbour_sum_fast(values: np.ndarray) -> np.ndarray:
+    """The same sum with one OpenCV box filter (float32 is exact: sums stay below 2**24)."""
+    as_float = values.astype(np.float32)
+    box = cv2.boxFilter(as_float, -1, (3, 3), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    return np.rint(box - as_float).astype(np.int32)
+
+
+def block_thresholds(block_min: np.ndarray, block_max: np.ndarray, params: PipelineParams,
+                     neighbour_sum: NeighbourSum = neighbour_sum_int) -> np.ndarray:
     """One uint8 threshold per block from its blurred min and max.
 
     A block with contrast (``max - min >= min_contrast`` and
@@ -36,33 +63,18 @@ def block_thresholds(block_min: np.ndarray, block_max: np.ndarray,
     for _ in range(params.fill_passes):
         if decided.all() or not source.any():
             break
-        total_thr, count = _neighbour_sums(np.where(source, thr, 0), source)
-        total_dark, _ = _neighbour_sums(np.where(source, dark, 0), source)
+        count = neighbour_sum(source)
         reach = ~decided & (count > 0)
-        inherited = total_thr // np.maximum(count, 1)
-        dark_side = total_dark // np.maximum(count, 1)
+        if not reach.any():
+            break
+        inherited = neighbour_sum(np.where(source, thr, 0)) // np.maximum(count, 1)
+        dark_side = neighbour_sum(np.where(source, dark, 0)) // np.maximum(count, 1)
         inherit = reach & ((hi >= inherited) | (2 * hi < dark_side + inherited))
         thr = np.where(inherit, inherited, thr)
         dark = np.where(inherit, dark_side, dark)
         source |= inherit
         decided |= reach
     return np.where(source, thr, 0).astype(np.uint8)
-
-
-def _neighbour_sums(values: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Sum of ``values`` and count of ``mask`` over each block's 8 neighbours."""
-    rows, cols = values.shape
-    padded = np.pad(values, 1)
-    padded_mask = np.pad(mask.astype(np.int32), 1)
-    total = np.zeros_like(values)
-    count = np.zeros_like(values)
-    for dy in (0, 1, 2):
-        for dx in (0, 1, 2):
-            if dy == 1 and dx == 1:
-                continue
-            total += padded[dy:dy + rows, dx:dx + cols]
-            count += padded_mask[dy:dy + rows, dx:dx + cols]
-    return total, count
 
 
 def interpolation_taps(length: int, block_px: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

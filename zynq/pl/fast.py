@@ -13,7 +13,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from zynq.pl.blocks import block_thresholds
+from zynq.pl.blocks import block_thresholds, neighbour_sum_fast
 from zynq.pl.objects import COLUMNS, canonical_table
 from zynq.pl.params import PipelineParams
 from zynq.pl.pipeline import PLResult, check_frame
@@ -36,7 +36,7 @@ class FastPipeline:
         strips = blurred.reshape(rows, block, width)
         block_min = np.minimum.reduce(strips, axis=1).reshape(rows, cols, block).min(axis=2)
         block_max = np.maximum.reduce(strips, axis=1).reshape(rows, cols, block).max(axis=2)
-        grid = block_thresholds(block_min, block_max, self.params)
+        grid = block_thresholds(block_min, block_max, self.params, neighbour_sum_fast)
         threshold = cv2.resize(grid, (width, height), interpolation=cv2.INTER_LINEAR_EXACT)
         binary = cv2.compare(blurred, threshold, cv2.CMP_LT)
         return np.right_shift(binary, 7, out=binary)

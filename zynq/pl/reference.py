@@ -64,7 +64,7 @@ def interpolate(grid: np.ndarray, height: int, width: int, block_px: int) -> np.
 
 
 class ReferencePipeline:
-    """Slow (about a few frames/s at 720p) but every value is the hardware's."""
+    """Slower (about 10 frames/s at 720p here) but every value is the hardware's."""
 
     def __init__(self, params: PipelineParams | None = None) -> None:
         self.params = params or PipelineParams()
