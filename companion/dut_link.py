@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import collections
 import logging
+import math
 import os
 import signal
 import subprocess
@@ -149,8 +150,15 @@ class DutLink:
         return self._running
 
     def start(self, timeout_s: float = 5.0) -> None:
-        """Send ``T111`` every ``retry_s`` until ``t:1`` comes; DutTimeoutError after ``timeout_s``."""
-        self._trigger(True, timeout_s)
+        """Send ``T111`` every ``retry_s`` until ``t:1`` comes; DutTimeoutError after ``timeout_s``.
+
+        It first stops the DUT the same way (``T000`` until ``t:0``): a DUT left running by an
+        earlier session may still wait for the answers to a request nobody will make again, and
+        ``T111`` alone would not get it out of that cycle.
+        """
+        started = time.monotonic()
+        self._trigger(False, timeout_s)
+        self._trigger(True, max(timeout_s - (time.monotonic() - started), self.retry_s))
         self._running = True
         self._cycle = self._velocity = None
         self._unasked.clear()
@@ -189,8 +197,7 @@ class DutLink:
         :class:`DutTimeoutError` if the reply does not come within ``timeout_s`` (default
         ``self.timeout_s``) of wall time: a dead or stuck DUT never hangs the caller.
         """
-        if not self._running:
-            raise DutLinkError("DUT link is not started (call start() first)")
+        self._check(altitude_m)
         waited = self.timeout_s if timeout_s is None else timeout_s
         deadline = time.monotonic() + waited
         frame_id, video_error = self._send_frame(image, t_s, keep_older=True)
@@ -208,8 +215,7 @@ class DutLink:
 
     def push(self, image: np.ndarray, t_s: float, altitude_m: float) -> list[DutReply]:
         """Real time: send the newest frame, answer pending requests, return replies that arrived."""
-        if not self._running:
-            raise DutLinkError("DUT link is not started (call start() first)")
+        self._check(altitude_m)
         self._send_frame(image, t_s, keep_older=False)
         return self.poll(altitude_m)
 
@@ -225,6 +231,12 @@ class DutLink:
             replies += self._service(messages, altitude_m)
             messages = self._read(0.0)
         return replies
+
+    def _check(self, altitude_m: float) -> None:
+        if not self._running:
+            raise DutLinkError("DUT link is not started (call start() first)")
+        if not math.isfinite(altitude_m):
+            raise ValueError(f"altitude_m must be a finite number, got {altitude_m}")
 
     def _send_frame(self, image: np.ndarray, t_s: float, keep_older: bool
                     ) -> tuple[int, VideoError | None]:

@@ -25,7 +25,7 @@ from sitl.pose import Pose
 from sitl.world import World
 from zynq.firmware import Firmware, default_firmware
 from zynq.measurement import PadMeasurement
-from zynq.video import FrameMode, LocalFrameChannel
+from zynq.video import FrameMode, LocalFrameChannel, VideoFrame
 
 ALTITUDE_M = 6.0
 
@@ -143,7 +143,7 @@ def test_trigger_retries_and_noise_is_counted(images) -> None:
     twin = InProcessTwin(default_firmware(FrameMode.EVERY))
     lossy = Lossy(twin, drop=2, noise=b"\x00\xfe#%?", rng=np.random.default_rng(7))
     link = DutLink(lossy, twin, retry_s=0.05)
-    link.start(timeout_s=2.0)                 # T111 sent three times, the third one heard
+    link.start(timeout_s=2.0)                 # T000 sent three times, the third one heard
     noisy = [link.exchange(image, 0.1 * i, ALTITUDE_M) for i, image in enumerate(images)]
     clean = fly(open_in_process_twin(), images, repeats=1)
     assert [(r.frame_id, r.vx_m_s, r.vy_m_s, r.yaw_rate_deg_s) for r in noisy] == \
@@ -156,10 +156,10 @@ def test_unanswered_trigger_times_out() -> None:
     link = DutLink(Lossy(twin, drop=10**6, noise=b"", rng=np.random.default_rng(0)), twin,
                    retry_s=0.05)
     started = time.monotonic()
-    with pytest.raises(DutTimeoutError, match="T111 with t:1") as caught:
-        link.start(timeout_s=0.3)
+    with pytest.raises(DutTimeoutError, match="T000 with t:0") as caught:
+        link.start(timeout_s=0.3)          # start() stops the DUT first: that is what fails
     assert 0.3 <= time.monotonic() - started < 2.0
-    assert caught.value.waiting_for == "t:1"
+    assert caught.value.waiting_for == "t:0"
 
 
 def test_serial_port_with_nobody_behind_it_times_out() -> None:
@@ -240,3 +240,23 @@ def test_frames_sent_to_the_twin_can_be_recorded(images, tmp_path) -> None:
     ok, first = capture.read()
     capture.release()
     assert ok and first.shape == images[0].shape + (3,)
+
+
+def test_start_recovers_a_dut_left_waiting_by_an_earlier_session(images) -> None:
+    """A session died after the DUT asked a:; the next one must still get replies."""
+    twin = InProcessTwin(default_firmware(FrameMode.EVERY))
+    crashed = DutLink(twin, twin)
+    crashed.start()
+    twin.send(VideoFrame(99, 0.0, images[0]))    # the DUT asks a:, and nobody answers it
+    assert twin.read(0.0) == b"a:\n"
+    fresh = DutLink(twin, twin)
+    fresh.start()
+    reply = fresh.exchange(images[1], 1.0, ALTITUDE_M)
+    assert reply.frame_id == 0 and not reply.land
+
+
+def test_altitude_must_be_a_number(images) -> None:
+    link = open_in_process_twin()
+    link.start()
+    with pytest.raises(ValueError, match="finite"):
+        link.exchange(images[0], 0.0, float("nan"))
