@@ -9,7 +9,8 @@ camera's ground truth, or with ``--detector`` the rendered frames through ``zynq
     python benchmarks/tune_controller.py --trials 20 --set k1_height_m_s=3.0 --set dwell_s=0.5
     python benchmarks/tune_controller.py --trials 10 --detector
 
-Errors are taken after an ideal vertical descent from the handover (no drift once `l:` is sent);
+Errors are taken after an ideal vertical descent from the handover (no drift once `l:` is sent,
+unless ``--drift-after-land``);
 time is from the trigger to touchdown with the 0.7 m/s land speed.
 """
 
@@ -51,6 +52,8 @@ def main() -> int:
     parser.add_argument("--drift", type=float, default=0.0,
                         help="autopilot velocity drift sigma, m/s (the built-in vehicle: 0.1)")
     parser.add_argument("--tau", type=float, default=0.5, help="vehicle velocity lag, s")
+    parser.add_argument("--drift-after-land", action="store_true",
+                        help="keep the drift during the autopilot's land (as PX4 on its estimate)")
     parser.add_argument("--detector", action="store_true",
                         help="render frames and run the real detector (slow)")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE")
@@ -67,11 +70,12 @@ def main() -> int:
         start = Pose.from_cli(rng.uniform(-alt / 3, alt / 3), rng.uniform(-alt / 2, alt / 2),
                               alt, rng.uniform(0, 360))
         flights.append(fly(start, measure, rng, config, drift_sigma_m_s=args.drift,
-                           tau_xy_s=args.tau))
+                           tau_xy_s=args.tau, drift_after_land=args.drift_after_land))
     wall = time.perf_counter() - wall
     ok = [f for f in flights if f.landed]
     print(f"trials {len(flights)}  landed {len(ok)}  ({'detector' if args.detector else 'ground truth'}, "
-          f"drift {args.drift} m/s, vehicle lag {args.tau} s)")
+          f"drift {args.drift} m/s{' also after l:' if args.drift_after_land else ''}, "
+          f"vehicle lag {args.tau} s)")
     if ok:
         def rmse(values: list[float]) -> float:
             return math.sqrt(float(np.mean(np.square(values))))

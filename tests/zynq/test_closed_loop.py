@@ -132,6 +132,7 @@ class Flight:
 def fly(start: Pose, measure: Measure, rng: np.random.Generator,
         config: ControllerConfig = ControllerConfig(), sensors: Sensors = Sensors(),
         drift_sigma_m_s: float = 0.0, tau_xy_s: float = 0.5, t_max_s: float = 60.0,
+        drift_after_land: bool = False,
         dt: float = FRAME_DT_S) -> Flight:
     """One landing from ``start`` (pad at the origin heading north)."""
     ctrl = LandingController(config)
@@ -162,18 +163,20 @@ def fly(start: Pose, measure: Measure, rng: np.random.Generator,
         pending = cmd
         t += dt
         if cmd.land:
-            return _touchdown(vehicle, t, dt, ctrl.stage, descent_start)
+            return _touchdown(vehicle, t, dt, ctrl.stage, descent_start, drift_after_land)
     return Flight(False, t, vehicle.north_m, vehicle.east_m, wrap_angle(vehicle.yaw_rad),
                   vehicle.altitude_m, float(np.linalg.norm(vehicle.v_ned[:2])), ctrl.stage,
                   descent_start)
 
 
 def _touchdown(vehicle: LagVehicle, t: float, dt: float, stage: str,
-               descent_start: float | None) -> Flight:
-    """The autopilot's ideal land from the handover: zero horizontal setpoint, no drift, 0.7 m/s down."""
+               descent_start: float | None, drift: bool) -> Flight:
+    """The autopilot's land from the handover: zero horizontal setpoint, 0.7 m/s down; ideal
+    (vertical) unless ``drift``, when it holds position on its drifting estimate as PX4 does."""
     handover_alt = vehicle.altitude_m
     handover_speed = float(np.linalg.norm(vehicle.v_ned[:2]))
-    vehicle.drift = None
+    if not drift:
+        vehicle.drift = None
     land = ControlCommand(0.0, 0.0, LAND_SPEED_M_S, 0.0, False)
     t_give_up = t + 30.0
     while vehicle.altitude_m > 0.0 and t < t_give_up:
