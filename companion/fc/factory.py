@@ -10,7 +10,8 @@ from companion.fc.base import FlightController
 from companion.fc.url import parse_fc_url
 
 # name -> (module, factory); a factory takes (endpoint, clock, **options)
-BACKENDS = {"pymavlink": ("companion.fc.pymavlink_backend", "open_pymavlink")}
+BACKENDS = {"pymavlink": ("companion.fc.pymavlink_backend", "open_pymavlink"),
+            "mavsdk": ("companion.fc.mavsdk_backend", "open_mavsdk")}
 
 
 def open_flight_controller(url: str, clock: Clock, *, backend: str = "pymavlink",

@@ -1,0 +1,538 @@
+"""The flight-controller client on MAVSDK (4.x, in-process asyncio API), for PX4.
+
+MAVSDK runs on one asyncio loop in a background thread (:class:`LoopThread`); every ABC method
+submits coroutines to it and waits for them, each wait bounded. While a MAVSDK call is in
+flight the caller keeps stepping the :class:`~companion.clock.Clock`, so in lockstep the
+built-in vehicle keeps running (faster than real time, which MAVSDK, whose own timeouts run on
+the wall clock, sees like a SITL speed factor, capped by ``max_speed_factor``).
+
+Setpoints fail closed. MAVSDK's offboard plugin re-sends the last setpoint by itself at 20 Hz
+(wall clock) for as long as offboard is active, whether or not anybody renews it. So the
+client (a) renews the current target itself on the injected clock from ``poll()``, replacing a
+velocity target nobody renewed for ``setpoint_timeout_s`` by zero velocity, (b) runs a watchdog
+on the loop thread that hands MAVSDK that zero even if the caller's thread stalls, and (c) stops
+offboard in ``hold()`` (``Offboard.stop``, which also stops MAVSDK's re-sending) and zeroes the
+setpoint before ``land()``, so a re-sent setpoint is never a moving one. See
+docs/mavsdk_backend.md.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable, Coroutine
+from typing import Any, TypeVar
+
+from mavsdk.asyncio import Autopilot, Mavsdk
+from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
+from mavsdk.asyncio.plugins.offboard import (OffboardAsync, OffboardError, PositionNedYaw,
+                                             VelocityBodyYawspeed)
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+from companion.clock import Clock
+from companion.fc.base import TRACE, FlightController
+from companion.fc.errors import (FlightControllerConnectionError, FlightControllerError,
+                                 FlightControllerTimeout, ModeChangeError, NotConnectedError)
+from companion.fc.mavsdk_backend.feed import TelemetryFeed
+from companion.fc.mavsdk_backend.results import command_error, mode_error
+from companion.fc.mavsdk_backend.runner import LoopThread
+from companion.fc.pymavlink_backend.client import _require_finite
+from companion.fc.pymavlink_backend.stream import PositionTarget, VelocityTarget
+from companion.fc.telemetry import LandedState, Telemetry
+from sitl.pose import wrap_angle
+
+logger = logging.getLogger(__name__)
+
+T = TypeVar("T")
+Target = VelocityTarget | PositionTarget
+
+OFFBOARD_MODE = "OFFBOARD"
+HOLD_MODE = "AUTO.LOITER"
+LAND_MODE = "AUTO.LAND"
+_WATCHDOG_PERIOD_S = 0.1  # wall clock: how soon a stalled caller's setpoint is zeroed
+_PACE_SLACK_S = 0.5       # behind real time by more than this: start pacing afresh
+_ZERO = VelocityTarget(0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+class MavsdkFlightController(FlightController):
+    """PX4 through MAVSDK (see docs/mavsdk_backend.md for the options)."""
+
+    def __init__(self, runner: LoopThread, mavsdk: Mavsdk, clock: Clock, *, name: str,
+                 local_port: int | None,
+                 setpoint_rate_hz: float = 20.0,
+                 setpoint_timeout_s: float = 1.0,
+                 offboard_warmup_s: float = 1.0,
+                 call_timeout_s: float = 10.0,
+                 mode_timeout_s: float = 4.0,
+                 poll_interval_s: float = 0.02,
+                 fresh_s: float = 1.0,
+                 position_tolerance_m: float = 0.3,
+                 yaw_tolerance_rad: float = 0.05,
+                 speed_tolerance_m_s: float = 0.3,
+                 altitude_tolerance_m: float = 0.3,
+                 max_speed_factor: float = 10.0,
+                 fail_safe_action: str = "hold") -> None:
+        super().__init__(clock, poll_interval_s)
+        _require_finite(True, setpoint_rate_hz=setpoint_rate_hz,
+                        setpoint_timeout_s=setpoint_timeout_s, offboard_warmup_s=offboard_warmup_s,
+                        call_timeout_s=call_timeout_s, mode_timeout_s=mode_timeout_s,
+                        fresh_s=fresh_s, position_tolerance_m=position_tolerance_m,
+                        yaw_tolerance_rad=yaw_tolerance_rad,
+                        speed_tolerance_m_s=speed_tolerance_m_s,
+                        altitude_tolerance_m=altitude_tolerance_m,
+                        max_speed_factor=max_speed_factor)
+        if fail_safe_action not in ("hold", "land"):
+            raise ValueError(f"fail_safe_action must be 'hold' or 'land', got {fail_safe_action!r}")
+        self._runner = runner
+        self._mavsdk = mavsdk
+        self._name = name
+        self._local_port = local_port
+        self._period_s = 1.0 / setpoint_rate_hz
+        self._setpoint_timeout_s = setpoint_timeout_s
+        self._warmup_s = offboard_warmup_s
+        self._call_timeout_s = call_timeout_s
+        self._mode_timeout_s = mode_timeout_s
+        self._fresh_s = fresh_s
+        self._position_tolerance_m = position_tolerance_m
+        self._yaw_tolerance_rad = yaw_tolerance_rad
+        self._speed_tolerance_m_s = speed_tolerance_m_s
+        self._altitude_tolerance_m = altitude_tolerance_m
+        self._max_speed = max_speed_factor
+        self._fail_safe_action = fail_safe_action
+
+        self._feed: TelemetryFeed | None = None
+        self._action: ActionAsync | None = None
+        self._offboard: OffboardAsync | None = None
+        # The target streamed to the autopilot, shared with the loop thread's watchdog.
+        self._target_lock = threading.Lock()
+        self._target: Target | None = None
+        self._mavsdk_moving = False  # the setpoint MAVSDK re-sends by itself is not zero
+        self._last_sent_s = -math.inf
+        self._stale_reported = False
+        self._pace_origin: tuple[float, float] | None = None  # (wall, clock) pacing reference
+        self._closed = False
+
+    # ---- state ---------------------------------------------------------------------------
+
+    @property
+    def autopilot(self) -> str:
+        self._need_connected()
+        return "px4"
+
+    @property
+    def telemetry(self) -> Telemetry:
+        return self._feed.telemetry if self._feed is not None else Telemetry()
+
+    @property
+    def local_port(self) -> int | None:
+        return self._local_port
+
+    def _need_connected(self) -> None:
+        if self._closed:
+            raise NotConnectedError(f"the link to {self._name} is closed")
+        if self._feed is None:
+            raise NotConnectedError(f"not connected to {self._name}: call connect() first")
+
+    # ---- waiting on MAVSDK -----------------------------------------------------------------
+
+    def _await(self, coro: Coroutine[Any, Any, T], what: str,
+               clock_timeout_s: float | None = None) -> T:
+        """Run ``coro`` on the loop; step the clock until it is done (wall-bounded)."""
+        future = self._runner.submit(coro)
+        wall_deadline = time.monotonic() + self._call_timeout_s
+        clock_deadline = None if clock_timeout_s is None else self.clock.now() + clock_timeout_s
+        while not future.done():
+            if time.monotonic() >= wall_deadline or (
+                    clock_deadline is not None and self.clock.now() >= clock_deadline):
+                future.cancel()
+                limit = (f"{clock_timeout_s:g} s" if clock_deadline is not None
+                         and self.clock.now() >= clock_deadline
+                         else f"{self._call_timeout_s:g} s of wall time")
+                raise FlightControllerTimeout(f"{what}: MAVSDK did not finish within {limit}")
+            self.clock.sleep(self.poll_interval_s)  # in lockstep the vehicle runs meanwhile
+            self._service()
+            self._pace(future)
+        return future.result()
+
+    def _pace(self, future: concurrent.futures.Future | None = None) -> None:
+        """Keep a lockstep clock within ``max_speed_factor`` x real time (no-op on the wall clock)."""
+        wall, now = time.monotonic(), self.clock.now()
+        if self._pace_origin is None:
+            self._pace_origin = (wall, now)
+            return
+        wall0, now0 = self._pace_origin
+        ahead = (now - now0) / self._max_speed - (wall - wall0)
+        if ahead > 0:
+            if future is not None:
+                concurrent.futures.wait([future], timeout=ahead)
+            else:
+                time.sleep(ahead)
+        elif ahead < -_PACE_SLACK_S or now < now0:
+            self._pace_origin = (wall, now)
+
+    def poll(self) -> None:
+        if self._closed:
+            raise NotConnectedError(f"the link to {self._name} is closed")
+        self._service()
+        self._pace()
+
+    # ---- setpoints -------------------------------------------------------------------------
+
+    def _effective(self, target: Target, now: float) -> Target:
+        """The target to send: a moving velocity nobody renewed in time becomes zero."""
+        if (isinstance(target, VelocityTarget) and target.moving
+                and now - target.given_s > self._setpoint_timeout_s):
+            if not self._stale_reported:
+                logger.warning("no new velocity setpoint for %.2f s: streaming zero velocity",
+                               now - target.given_s)
+                self._stale_reported = True
+            return _ZERO
+        return target
+
+    def _setpoint_coro(self, target: Target) -> Coroutine[Any, Any, Any]:
+        if isinstance(target, VelocityTarget):
+            self._mavsdk_moving = target.moving
+            return self._offboard.set_velocity_body(VelocityBodyYawspeed(
+                target.forward_m_s, target.right_m_s, target.down_m_s,
+                math.degrees(target.yaw_rate_rad_s)))
+        self._mavsdk_moving = False  # a position target holds a place, it never runs on
+        return self._offboard.set_position_ned(PositionNedYaw(
+            target.north_m, target.east_m, target.down_m, math.degrees(target.yaw_rad)))
+
+    def _send(self, now: float, wait: bool) -> None:
+        with self._target_lock:
+            target = self._target
+            if target is None:
+                return
+            coro = self._setpoint_coro(self._effective(target, now))
+        self._last_sent_s = now
+        logger.log(TRACE, "setpoint %s", target)
+        future = self._runner.submit(coro)
+        if wait:
+            try:
+                future.result(timeout=self._call_timeout_s)
+            except OffboardError as exc:
+                raise FlightControllerError(f"MAVSDK refused the setpoint: {exc}") from exc
+            except concurrent.futures.TimeoutError as exc:
+                raise FlightControllerTimeout(
+                    f"MAVSDK took over {self._call_timeout_s:g} s to take a setpoint") from exc
+        else:
+            future.add_done_callback(_log_failed_send)
+
+    def _set_target(self, target: Target | None) -> None:
+        """Stream ``target`` from now on (handed to MAVSDK at once); None stops our stream."""
+        with self._target_lock:
+            self._target = target
+            self._stale_reported = False
+        self._send(self.clock.now(), wait=True)
+
+    def _service(self) -> None:
+        now = self.clock.now()
+        if self._target is not None and now - self._last_sent_s >= self._period_s:
+            self._send(now, wait=False)
+
+    async def _watchdog(self) -> None:
+        """On the loop thread: zero MAVSDK's re-sent setpoint once nobody renews it."""
+        while True:
+            await asyncio.sleep(_WATCHDOG_PERIOD_S)
+            with self._target_lock:
+                target = self._target
+                if not (self._mavsdk_moving and isinstance(target, VelocityTarget)):
+                    continue
+                if self._effective(target, self.clock.now()) is not _ZERO:
+                    continue
+                coro = self._setpoint_coro(_ZERO)
+            try:
+                await coro
+            except OffboardError as exc:
+                logger.error("watchdog could not zero the setpoint: %s", exc)
+
+    # ---- connection ------------------------------------------------------------------------
+
+    def connect(self, timeout_s: float = 10.0) -> None:
+        if self._closed:
+            raise NotConnectedError(f"the link to {self._name} is closed")
+        if self._feed is not None:
+            return
+        try:
+            system = self._await(self._mavsdk.first_autopilot(timeout_s=-1.0), "connect",
+                                 clock_timeout_s=timeout_s)
+        except FlightControllerTimeout as exc:
+            raise FlightControllerTimeout(
+                f"no autopilot HEARTBEAT on {self._name} within {timeout_s:g} s") from exc
+        if system is None:
+            raise FlightControllerConnectionError(f"MAVSDK closed the link to {self._name}")
+        autopilot = self._await(system.autopilot_type(), "autopilot type")
+        if autopilot != Autopilot.PX4:
+            hint = (" MAVSDK's offboard plugin does not fly ArduCopter GUIDED the way this client "
+                    "needs: use --fc-backend pymavlink" if autopilot == Autopilot.ARDUPILOT else "")
+            raise FlightControllerConnectionError(
+                f"the MAVSDK backend flies PX4; {self._name} is {autopilot.name}.{hint}")
+        self._feed = TelemetryFeed(self.clock, "px4")
+        self._await(self._attach(system), "subscribe to telemetry")
+        logger.info("connected to px4 on %s through MAVSDK", self._name)
+
+    async def _attach(self, system: Any) -> None:
+        telemetry = TelemetryAsync(system)
+        self._action = ActionAsync(system)
+        self._offboard = OffboardAsync(system)
+        self._feed.start(telemetry)
+        asyncio.get_running_loop().create_task(self._watchdog(), name="mavsdk-setpoint-watchdog")
+
+    def wait_ready(self, timeout_s: float = 60.0, *, need_rangefinder: bool = False) -> None:
+        self._need_connected()
+
+        def missing() -> list[str]:
+            tel, now = self.telemetry, self.clock.now()
+
+            def stale(t: float | None) -> bool:
+                return t is None or now - t > self._fresh_s
+
+            items = []
+            if stale(tel.position_time_s):
+                items.append("a position estimate (position_velocity_ned)")
+            if stale(tel.attitude_time_s):
+                items.append("attitude (attitude_quaternion)")
+            if tel.armed is None:
+                items.append("the arming state (HEARTBEAT)")
+            if tel.prearm_ok is not True:
+                items.append("passing pre-arm checks (health.is_armable)")
+            if need_rangefinder and stale(tel.distance_time_s):
+                items.append("downward rangefinder messages (distance_sensor)")
+            return items
+
+        self._wait_until(lambda: not missing(), timeout_s, lambda: (
+            f"px4 not ready after {timeout_s:g} s: still waiting for " + ", ".join(missing())))
+
+    # ---- commands --------------------------------------------------------------------------
+
+    def _action_call(self, command: str, coro: Coroutine[Any, Any, Any]) -> None:
+        try:
+            self._await(coro, command)
+        except ActionError as exc:
+            raise command_error(command, exc) from exc
+
+    def _confirm(self, done: Callable[[], bool], what: str) -> None:
+        self._wait_until(done, self._mode_timeout_s, lambda: (
+            f"{what} was accepted but telemetry did not show it within {self._mode_timeout_s:g} s "
+            f"(mode {self.telemetry.mode}, {'armed' if self.telemetry.armed else 'disarmed'})"))
+
+    def _confirm_mode(self, mode: str) -> None:
+        try:
+            self._wait_until(lambda: self.telemetry.mode == mode, self._mode_timeout_s, str)
+        except FlightControllerTimeout as exc:
+            raise ModeChangeError(
+                mode, self.telemetry.mode, "ACCEPTED",
+                f"the mode did not appear in HEARTBEAT within {self._mode_timeout_s:g} s") from exc
+        logger.info("mode %s", mode)
+
+    def arm(self) -> None:
+        self._need_connected()
+        if self.telemetry.armed:
+            return
+        self._action_call("COMPONENT_ARM_DISARM", self._action.arm())
+        self._confirm(lambda: self.telemetry.armed is True, "arming")
+        logger.info("armed")
+
+    def disarm(self) -> None:
+        self._need_connected()
+        if self.telemetry.armed is False:
+            return
+        self._action_call("COMPONENT_ARM_DISARM", self._action.disarm())
+        self._confirm(lambda: self.telemetry.armed is False, "disarming")
+        logger.info("disarmed")
+
+    def _altitude(self) -> float:
+        pose = self.telemetry.pose
+        return -math.inf if pose is None else pose.altitude_m
+
+    def takeoff(self, altitude_m: float, timeout_s: float = 30.0) -> None:
+        self._need_connected()
+        _require_finite(True, altitude_m=altitude_m)
+        if not self.telemetry.armed:
+            raise FlightControllerError("takeoff needs an armed vehicle: call arm() first")
+        deadline = self.clock.now() + timeout_s
+        goal = altitude_m - self._altitude_tolerance_m
+        self._action_call("NAV_TAKEOFF", self._action.takeoff())
+
+        def climbed() -> bool:  # PX4 climbs to its own MIS_TAKEOFF_ALT, then loiters
+            tel = self.telemetry
+            return self._altitude() >= goal or (
+                tel.mode == HOLD_MODE and tel.landed_state == LandedState.IN_AIR)
+
+        self._wait_until(climbed, timeout_s, lambda: (
+            f"takeoff to {altitude_m:g} m: at {self._altitude():.2f} m after {timeout_s:g} s "
+            f"(mode {self.telemetry.mode})"))
+        if self._altitude() < goal:  # the rest of the climb: offboard, straight up
+            pose = self.telemetry.pose
+            self._fly_position(PositionTarget(pose.north_m, pose.east_m, -altitude_m, pose.yaw_rad),
+                               max(0.0, deadline - self.clock.now()),
+                               lambda: abs(self._altitude() - altitude_m)
+                               <= self._altitude_tolerance_m,
+                               f"takeoff to {altitude_m:g} m")
+            self.hold()
+        logger.info("took off to %.2f m", self._altitude())
+
+    def _enter_offboard(self, target: Target) -> None:
+        """Start streaming ``target``; switch to OFFBOARD after the warm-up (confirmed)."""
+        self._need_connected()
+        self._set_target(target)
+        if self.telemetry.mode == OFFBOARD_MODE:
+            return
+        start = self.clock.now()
+        # PX4 accepts OFFBOARD only after it has seen the stream for a while
+        self._wait_until(lambda: self.clock.now() - start >= self._warmup_s, self._warmup_s + 1.0,
+                         str)
+        try:
+            try:
+                self._await(self._offboard.start(), "start offboard")
+            except OffboardError as exc:
+                raise mode_error(OFFBOARD_MODE, self.telemetry.mode, exc) from exc
+            self._confirm_mode(OFFBOARD_MODE)
+        except FlightControllerError:
+            self._stop_offboard_quietly()
+            raise
+
+    def _fly_position(self, target: PositionTarget, timeout_s: float,
+                      arrived: Callable[[], bool], what: str) -> None:
+        self._enter_offboard(target)
+        self._wait_until(arrived, timeout_s, lambda: f"{what}: {self._position_error(target)}")
+
+    def _position_error(self, target: PositionTarget) -> str:
+        distance, yaw_error, speed = self._errors(target)
+        return (f"still {distance:.2f} m and {yaw_error:.3f} rad away, moving {speed:.2f} m/s "
+                f"(mode {self.telemetry.mode})")
+
+    def _errors(self, target: PositionTarget) -> tuple[float, float, float]:
+        tel = self.telemetry
+        if tel.pose is None or tel.velocity_ned_m_s is None:
+            return math.inf, math.inf, math.inf
+        p = tel.pose
+        distance = math.dist((p.north_m, p.east_m, p.down_m),
+                             (target.north_m, target.east_m, target.down_m))
+        return (distance, abs(wrap_angle(target.yaw_rad - p.yaw_rad)),
+                math.hypot(*tel.velocity_ned_m_s))
+
+    def fly_to(self, north_m: float, east_m: float, altitude_m: float, yaw_rad: float,
+               timeout_s: float = 30.0) -> None:
+        _require_finite(north_m=north_m, east_m=east_m, yaw_rad=yaw_rad)
+        _require_finite(True, altitude_m=altitude_m)
+        target = PositionTarget(north_m, east_m, -altitude_m, wrap_angle(yaw_rad))
+
+        def arrived() -> bool:
+            distance, yaw_error, speed = self._errors(target)
+            return (distance <= self._position_tolerance_m and yaw_error <= self._yaw_tolerance_rad
+                    and speed <= self._speed_tolerance_m_s)
+
+        self._fly_position(target, timeout_s, arrived,
+                           f"fly_to ({north_m:g}, {east_m:g}, {altitude_m:g} m, yaw "
+                           f"{yaw_rad:.3f} rad) after {timeout_s:g} s")
+        logger.info("reached (%.2f, %.2f, %.2f m, yaw %.3f)", north_m, east_m, altitude_m, yaw_rad)
+        self.hold()
+
+    def start_offboard(self) -> None:
+        self._enter_offboard(VelocityTarget(0.0, 0.0, 0.0, 0.0, self.clock.now()))
+
+    def send_velocity_body(self, forward_m_s: float, right_m_s: float, down_m_s: float,
+                           yaw_rate_rad_s: float) -> None:
+        _require_finite(forward_m_s=forward_m_s, right_m_s=right_m_s, down_m_s=down_m_s,
+                        yaw_rate_rad_s=yaw_rate_rad_s)
+        if not isinstance(self._target, VelocityTarget):
+            raise FlightControllerError("send_velocity_body() needs start_offboard() first")
+        self._set_target(VelocityTarget(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s,
+                                        self.clock.now()))
+
+    def _stop_offboard_quietly(self) -> None:
+        """Our stream off and MAVSDK's re-sending stopped (best effort, for error paths)."""
+        with self._target_lock:
+            self._target = None
+        try:
+            self._await(self._offboard.stop(), "stop offboard")
+        except (OffboardError, FlightControllerError) as exc:
+            logger.warning("could not stop offboard: %s", exc)
+
+    def hold(self) -> None:
+        self._need_connected()
+        if self._target is not None or self.telemetry.mode == OFFBOARD_MODE:
+            # Offboard.stop: MAVSDK stops re-sending the setpoint, then asks for Hold
+            with self._target_lock:
+                self._target = None
+            try:
+                self._await(self._offboard.stop(), "stop offboard")
+            except OffboardError as exc:
+                raise mode_error(HOLD_MODE, self.telemetry.mode, exc) from exc
+        else:
+            try:
+                self._await(self._action.hold(), "hold")
+            except ActionError as exc:
+                raise mode_error(HOLD_MODE, self.telemetry.mode, exc) from exc
+        self._confirm_mode(HOLD_MODE)
+
+    def land(self) -> None:
+        self._need_connected()
+        if isinstance(self._target, VelocityTarget):
+            # Offboard.stop would switch to Hold; instead make what MAVSDK re-sends a zero (it
+            # stops re-sending by itself once HEARTBEAT shows a mode other than OFFBOARD).
+            self._set_target(VelocityTarget(0.0, 0.0, 0.0, 0.0, self.clock.now()))
+        try:
+            self._await(self._action.land(), "land")
+        except ActionError as exc:
+            raise mode_error(LAND_MODE, self.telemetry.mode, exc) from exc
+        self._confirm_mode(LAND_MODE)
+        with self._target_lock:
+            self._target = None
+
+    def wait_landed(self, timeout_s: float = 60.0) -> None:
+        self._need_connected()
+
+        def landed() -> bool:
+            tel = self.telemetry
+            return tel.armed is False and tel.landed_state in (LandedState.ON_GROUND,
+                                                               LandedState.UNDEFINED)
+
+        self._wait_until(landed, timeout_s, lambda: (
+            f"not landed after {timeout_s:g} s: altitude {self._altitude():.2f} m, "
+            f"{'armed' if self.telemetry.armed else 'disarmed'}, mode {self.telemetry.mode}, "
+            f"landed state {self.telemetry.landed_state.name}"))
+        logger.info("landed and disarmed")
+
+    def fail_safe(self) -> None:
+        if self._closed or self._feed is None:
+            return
+        try:
+            if isinstance(self._target, VelocityTarget):
+                self._set_target(VelocityTarget(0.0, 0.0, 0.0, 0.0, self.clock.now()))
+            tel = self.telemetry
+            if not tel.armed or tel.landed_state == LandedState.ON_GROUND:
+                if self._target is not None:
+                    self._stop_offboard_quietly()
+                return
+            if self._fail_safe_action == "hold":
+                try:
+                    self.hold()
+                    logger.warning("fail-safe: holding")
+                    return
+                except Exception as exc:  # the land attempt below is the fallback
+                    logger.warning("fail-safe: hold failed (%s), landing", exc)
+            self.land()
+            logger.warning("fail-safe: landing")
+        except Exception as exc:  # best effort by contract: report, never raise
+            logger.error("fail-safe could not command the vehicle: %s", exc)
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        with self._target_lock:
+            self._target = None
+        self._runner.close()  # cancels the subscriptions and the watchdog first
+        self._mavsdk.destroy()
+
+
+def _log_failed_send(future: concurrent.futures.Future) -> None:
+    if not future.cancelled() and future.exception() is not None:
+        logger.warning("a re-sent setpoint failed: %s", future.exception())
