@@ -244,12 +244,18 @@ class SimulatedVehicle:
 
     def run_realtime(self, speed_factor: float = 1.0,
                      stop_event: threading.Event | None = None) -> None:
-        """Free-run paced by the wall clock until ``stop_event`` is set (or KeyboardInterrupt)."""
+        """Free-run paced by the wall clock until ``stop_event`` is set (or KeyboardInterrupt).
+
+        Meant for its own thread or process. Other threads may read the state properties
+        meanwhile (each value is consistent by itself) but should command the vehicle over
+        MAVLink, not through ``commander``.
+        """
         if not (math.isfinite(speed_factor) and speed_factor > 0):
             raise ValueError(f"speed_factor must be > 0, got {speed_factor}")
         self.open()
         stop_event = stop_event or threading.Event()
         wall0, sim0 = time.monotonic(), self._requested_s
+        next_warning = 0.0
         while not stop_event.is_set():
             if self._link is not None and not self.mavlink_connected:
                 # As ArduPilot SITL on TCP: the clock stands still until a client connects.
@@ -259,7 +265,10 @@ class SimulatedVehicle:
             target = sim0 + (time.monotonic() - wall0) * speed_factor
             lag = target - self._requested_s
             if lag > _MAX_REALTIME_LAG_S:
-                logger.warning("real-time loop %.2f s behind: skipping ahead", lag)
+                if time.monotonic() >= next_warning:  # at most one warning every 10 s
+                    logger.warning("real-time loop %.2f s behind (speed factor too high for "
+                                   "this machine?): skipping ahead", lag)
+                    next_warning = time.monotonic() + 10.0
                 wall0, sim0 = time.monotonic(), self._requested_s
                 lag = 0.0
             if lag > 0:
