@@ -86,10 +86,11 @@ class DutReply:
     """What the DUT answered to one frame: a velocity + yaw-rate setpoint, or land.
 
     ``frame_id``: the frame it answers (in real time: the newest frame sent when the DUT asked
-    ``a:`` for it). ``latency_s``: wall-clock time from sending that frame to the reply's arrival.
+    ``a:`` for it; None when the DUT takes its video from elsewhere). ``latency_s``: wall-clock
+    time from sending that frame (or, without one, from the ``a:``) to the reply's arrival.
     """
 
-    frame_id: int
+    frame_id: int | None
     land: bool
     vx_m_s: float
     vy_m_s: float
@@ -129,7 +130,7 @@ class DutLink:
         # Frames sent and not yet asked for, (id, wall time sent): the DUT's next a: is for the
         # oldest in lockstep (every frame is processed in order), for the newest in real time.
         self._unasked: collections.deque[tuple[int, float]] = collections.deque()
-        self._cycle: tuple[int, float] | None = None   # the frame the DUT's current a: is for
+        self._cycle: tuple[int | None, float] | None = None  # the frame of the DUT's current a:
         self._velocity: VelocitySetpoint | None = None
         self.unexpected = 0
         self.last_message: DutMessage | None = None
@@ -206,7 +207,7 @@ class DutLink:
                 if reply.frame_id == frame_id:
                     return reply
                 self.unexpected += 1
-                logger.warning("dropped a late reply to frame %d", reply.frame_id)
+                logger.warning("dropped a late reply to frame %s", reply.frame_id)
         last = "nothing" if self.last_message is None else repr(self.last_message)
         why = f"; video: {video_error}" if video_error else ""
         raise DutTimeoutError(
@@ -271,9 +272,9 @@ class DutLink:
     def _on_message(self, message: DutMessage, altitude_m: float) -> DutReply | None:
         if isinstance(message, NeedAltitude):
             self._velocity = None
-            self._cycle = self._unasked.popleft() if self._unasked else None
-            if self._cycle is None:
-                self.unexpected += 1  # asked for a frame we never sent
+            # With no frame of ours waiting the DUT has its own video (a camera, a file): the
+            # reply then belongs to no frame of ours and its latency counts from this request.
+            self._cycle = self._unasked.popleft() if self._unasked else (None, time.monotonic())
             self._link.write(encode_altitude(min(max(altitude_m, 0.0), MAX_ALTITUDE_M)))
         elif isinstance(message, NeedFigures):
             self._link.write(encode_figures(*self._figures(altitude_m)))

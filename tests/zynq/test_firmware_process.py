@@ -182,3 +182,44 @@ def test_twin_without_video_still_answers_triggers(tmp_path: Path) -> None:
             process.send_signal(signal.SIGINT)
             process.wait(timeout=10)
     assert process.returncode == 130
+
+
+def test_twin_on_a_video_file_in_real_time(tmp_path: Path, frames) -> None:
+    """`--video FILE`: the twin paces the file itself; the PC only answers and collects."""
+    import cv2
+
+    from companion.dut_link import DutLink
+
+    clip = tmp_path / "flight.avi"
+    writer = cv2.VideoWriter(str(clip), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (1280, 720))
+    for _ in range(60):
+        writer.write(cv2.cvtColor(frames[0], cv2.COLOR_GRAY2BGR))
+    writer.release()
+    with PtyPair() as pty:
+        process = subprocess.Popen([sys.executable, "-m", "companion.cli", "dut",
+                                    "--serial", pty.dut_path, "--video", str(clip)],
+                                   stderr=subprocess.DEVNULL)
+        try:
+            with DutLink(SerialLink.open(pty.pc_path, timeout=0), _NoVideo()) as link:
+                link.start(timeout_s=20.0)
+                replies = []
+                deadline = time.monotonic() + 10.0
+                while len(replies) < 3 and time.monotonic() < deadline:
+                    replies += link.poll(6.0, timeout_s=0.1)
+                link.stop()
+        finally:
+            process.send_signal(signal.SIGINT)
+            process.wait(timeout=10)
+    assert len(replies) >= 3 and all(r.frame_id is None for r in replies)
+    assert replies[0].yaw_rate_deg_s < -1.0     # the detector saw the pad in the file's frames
+    assert link.bad_messages == 0
+
+
+class _NoVideo:
+    """The PC sends no frames: the twin has its own video source."""
+
+    def send(self, frame: VideoFrame) -> None:
+        raise AssertionError("no frame should be sent")
+
+    def close(self) -> None:
+        pass
