@@ -68,6 +68,10 @@ async def _fly(vehicle: SimulatedVehicle, port: int, start_vehicle) -> dict:
         seen["track_minus_heading"] = math.remainder(math.atan2(ve, vn) - vehicle.pose.yaw_rad,
                                                      2 * math.pi)
 
+        await offboard.stop()  # MAVSDK switches to Hold (AUTO.LOITER)
+        await _first(telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 3.0)
+        await action.hold()
+        seen["hold_mode"] = vehicle.mode
         await action.land()
         await _first(telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.LAND, 3.0)
         await _first(telemetry.subscribe_in_air(), lambda air: not air, 20.0)
@@ -95,4 +99,5 @@ def test_mavsdk_connects_reads_telemetry_arms_takes_off_flies_offboard_and_lands
     assert 40 < seen["turned_deg"] < 120       # 30 deg/s for ~3 s simulated
     assert seen["speed_mps"] > 1.4
     assert abs(seen["track_minus_heading"]) < math.radians(30)  # body frame follows the yaw
+    assert seen["hold_mode"] == "AUTO.LOITER"
     assert not vehicle.armed and vehicle.pose.altitude_m < 0.01
