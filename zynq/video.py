@@ -25,6 +25,7 @@ from __future__ import annotations
 import collections
 import enum
 import logging
+import math
 import os
 import select
 import socket
@@ -165,35 +166,59 @@ class LocalFrameChannel:
             self._cond.notify_all()
 
 
+def frame_header(frame: VideoFrame) -> bytes:
+    """The header that precedes the frame's pixels on the socket."""
+    channels = 1 if frame.image.ndim == 2 else 3
+    height, width = frame.image.shape[:2]
+    return HEADER.pack(MAGIC, frame.frame_id, frame.t_s, height, width, channels)
+
+
 def encode_frame(frame: VideoFrame) -> bytes:
     """The frame as it travels on the socket: header then raw pixels."""
-    image = np.ascontiguousarray(frame.image)
-    channels = 1 if image.ndim == 2 else 3
-    height, width = image.shape[:2]
-    return HEADER.pack(MAGIC, frame.frame_id, frame.t_s, height, width, channels) + image.tobytes()
+    return frame_header(frame) + np.ascontiguousarray(frame.image).tobytes()
 
 
 class FrameStreamDecoder:
-    """Incremental decoder of the socket's byte stream: fed chunks, hands back whole frames."""
+    """Incremental decoder of the socket's byte stream: fed chunks, hands back whole frames.
+
+    Chunks are kept as they come and joined once per header or image, so a frame's pixels are
+    copied once, however many reads brought them.
+    """
 
     def __init__(self) -> None:
-        self._buffer = bytearray()
+        self._chunks: list[bytes] = []
+        self._size = 0
+        self._header: tuple[int, float, tuple[int, ...]] | None = None  # of the frame being read
 
     def feed(self, data: bytes) -> list[VideoFrame]:
-        self._buffer += data
+        if data:
+            self._chunks.append(bytes(data))
+            self._size += len(data)
         frames = []
-        while len(self._buffer) >= HEADER.size:
-            magic, frame_id, t_s, height, width, channels = HEADER.unpack_from(self._buffer)
-            if magic != MAGIC or channels not in (1, 3):
-                raise VideoError(f"corrupt video stream (header {bytes(self._buffer[:8])!r})")
-            size = HEADER.size + height * width * channels
-            if len(self._buffer) < size:
+        while True:
+            if self._header is None:
+                if self._size < HEADER.size:
+                    break
+                raw = self._take(HEADER.size)
+                magic, frame_id, t_s, height, width, channels = HEADER.unpack(raw)
+                if magic != MAGIC or channels not in (1, 3):
+                    raise VideoError(f"corrupt video stream (header {raw[:8]!r})")
+                self._header = (frame_id, t_s,
+                                (height, width) if channels == 1 else (height, width, 3))
+            frame_id, t_s, shape = self._header
+            if self._size < math.prod(shape):
                 break
-            pixels = np.frombuffer(bytes(self._buffer[HEADER.size:size]), dtype=np.uint8)
-            shape = (height, width) if channels == 1 else (height, width, 3)
+            pixels = np.frombuffer(self._take(math.prod(shape)), dtype=np.uint8)
             frames.append(VideoFrame(frame_id, t_s, pixels.reshape(shape)))
-            del self._buffer[:size]
+            self._header = None
         return frames
+
+    def _take(self, count: int) -> bytes:
+        joined = self._chunks[0] if len(self._chunks) == 1 else b"".join(self._chunks)
+        rest = joined[count:]
+        self._chunks = [rest] if rest else []
+        self._size = len(rest)
+        return joined[:count] if rest else joined
 
 
 def unix_socket_path(address: str) -> str:
@@ -345,7 +370,9 @@ class UnixFrameSender:
         if self._sock is None:
             raise VideoError(f"frame sender for {self.path} is not connected")
         try:
-            self._sock.sendall(encode_frame(frame))
+            # Header and pixels separately: the image goes out without an extra copy.
+            self._sock.sendall(frame_header(frame))
+            self._sock.sendall(memoryview(np.ascontiguousarray(frame.image)).cast("B"))
         except OSError as exc:
             raise VideoError(f"frame receiver on {self.path} is gone: {exc}") from exc
 
