@@ -220,7 +220,9 @@ class LandingController:
             measurement = None
         if measurement is None:
             return self._pad_lost(estimate, t_s, dt)
-        self._lost_since = None
+        if self._lost_since is not None:
+            logger.info("pad seen again after %.2f s", t_s - self._lost_since)
+            self._lost_since = None
         if estimate is None:
             # The pad is there but its distance is not known: nothing safe to do but hold.
             self._inside_since = None
