@@ -28,11 +28,11 @@ class PipelineParams:
     ``block_px``: side of the square threshold blocks; frame sides must be multiples of it
     (1280x720 -> 32x18 blocks). A block is low-contrast, and sets no threshold of its own, when
     its blurred ``max - min`` is below ``min_contrast`` grey levels or below
-    ``min_relative_contrast / 256`` of its ``max`` (relative contrast does not change with the
-    light: the pad's black-on-white blocks reach about 0.9, ground texture about 0.4-0.5,
-    so 0.7 keeps texture out without losing a pad in shadow). ``fill_passes``: how many blocks away a
-    low-contrast block may inherit a threshold from blocks with contrast; beyond that it is
-    background (threshold 0, no pixel below it).
+    ``min_relative_contrast / 256`` of its ``max``. Relative contrast does not change with the
+    light: the pad's black-on-white blocks reach about 0.9, ground texture about 0.4-0.5, so
+    0.7 keeps texture out without losing a pad in shadow. ``fill_passes``: how many blocks away
+    a low-contrast block may inherit a threshold (see ``zynq.pl.blocks.block_thresholds``);
+    beyond that it is background.
     """
 
     block_px: int = 40

@@ -1,15 +1,16 @@
 """Pick the pad's ring, square and rectangle out of the PL's object list.
 
-Rule (docs/detector.md, "Classification"):
+Rule (docs/detector.md, "PS classification"):
 
 1. Square and rectangle candidates by area against ``S``; objects touching the frame border
    are never candidates (their centroids would be wrong).
 2. A square and a rectangle form a pair when their distance, area ratio and bounding boxes match
    the marker's geometry for the heading they imply (the rectangle lies across the axis).
 3. A pair is reported with its ring when a ring-sized object of ring-like fill is centred on the
-   pair; the ring then also corrects the centroids' perspective bias (:mod:`zynq.ps.perspective`). Without a ring it is reported only when the ring the pair implies would be cut by the
-   frame border (late in the descent); if the whole ring should be in view but is not seen, the
-   pair is rejected. No acceptable pair: no pad.
+   pair; the ring then also corrects the centroids' perspective bias (:mod:`zynq.ps.perspective`).
+   Without a ring it is reported only when the ring the pair implies would be cut by the frame
+   border (late in the descent); if the whole ring should be in view but is not seen, the pair
+   is rejected. No acceptable pair: no pad.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The detector's view, as the paper's second monitor showed it: figures boxed, centre, axes, text."""
+"""The detector's view, as the paper's second monitor showed it: boxes, centre, axes, text."""
 
 from __future__ import annotations
 
