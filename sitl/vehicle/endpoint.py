@@ -87,6 +87,12 @@ class MavlinkEndpoint:
         self._link = link
         self._px4 = vehicle.personality.name == "px4"
         self._mav = mavlink2.MAVLink(link, srcSystem=system_id, srcComponent=component_id)
+        # PX4's link carries more than the autopilot (DESIGN): a gimbal component's HEARTBEAT,
+        # and gimbal-manager COMMAND_LONGs to component 0 at touchdown. Clients must ignore them.
+        self._px4_quirks = self._px4 and vehicle.params.mimic_px4_link_quirks
+        self._gimbal = mavlink2.MAVLink(link, srcSystem=system_id,
+                                        srcComponent=mavlink2.MAV_COMP_ID_GIMBAL)
+        self._was_landed = True
         self.system_id, self.component_id = system_id, component_id
         self.stats: Counter[str] = Counter()
         self._stream_connection = -1
@@ -115,6 +121,8 @@ class MavlinkEndpoint:
 
     def send_due(self) -> None:
         """Send every stream whose next time has come (simulated time)."""
+        if self._px4_quirks:
+            self._gimbal_commands_at_touchdown()
         now = self._v.time_s + 1e-9
         for name, due in self._next_due.items():
             if due <= now:
@@ -373,6 +381,21 @@ class MavlinkEndpoint:
         state = mavlink2.MAV_STATE_ACTIVE if c.armed else mavlink2.MAV_STATE_STANDBY
         self._mav.heartbeat_send(mavlink2.MAV_TYPE_QUADROTOR, autopilot, base,
                                  self._v.personality.custom_mode(c.mode), state)
+        if self._px4_quirks:
+            self._gimbal.heartbeat_send(mavlink2.MAV_TYPE_GIMBAL, mavlink2.MAV_AUTOPILOT_INVALID,
+                                        0, 0, mavlink2.MAV_STATE_ACTIVE)
+
+    def _gimbal_commands_at_touchdown(self) -> None:
+        landed = self._v.commander.landed
+        if landed and not self._was_landed:
+            nan = float("nan")
+            self._mav.command_long_send(self.system_id, 0,
+                                        mavlink2.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0,
+                                        0.0, 0.0, nan, nan, 0, 0, 0)
+            self._mav.command_long_send(self.system_id, 0,
+                                        mavlink2.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, 0,
+                                        -1, -1, -1, -1, 0, 0, 0)
+        self._was_landed = landed
 
     def _send_sys_status(self) -> None:
         ready = self._v.commander.ready_to_arm(self._v.time_s)

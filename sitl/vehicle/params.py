@@ -41,6 +41,9 @@ class VehicleParams:
 
     # --- simulation ---
     physics_rate_hz: float = 200.0
+    # PX4 personality: also send a gimbal HEARTBEAT and gimbal-manager commands at touchdown,
+    # as PX4 SITL does (DESIGN), so clients learn to ignore traffic that is not theirs.
+    mimic_px4_link_quirks: bool = True
 
     # --- PX4 multicopter position control (mc_pos_control) ---
     xy_pos_gain: float = 0.95              # MPC_XY_P

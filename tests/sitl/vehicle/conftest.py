@@ -68,11 +68,15 @@ class LockstepClient:
         raise AssertionError(f"no COMMAND_ACK for command {command}")
 
     def heartbeat(self):
-        """The latest HEARTBEAT (after letting at least one arrive)."""
+        """The autopilot's latest HEARTBEAT (after letting at least one arrive)."""
         before = len(self.received)
-        self.run_until(lambda: any(m.get_type() == "HEARTBEAT" for m in self.received[before:]),
-                       2.0)
-        return [m for m in self.received[before:] if m.get_type() == "HEARTBEAT"][-1]
+
+        def autopilot_beats() -> list:
+            return [m for m in self.received[before:]
+                    if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1]
+
+        self.run_until(lambda: bool(autopilot_beats()), 2.0)
+        return autopilot_beats()[-1]
 
     def send_body_velocity(self, forward: float, right: float, down: float, yaw_rate: float,
                            frame: int = mavutil.mavlink.MAV_FRAME_BODY_NED) -> None:

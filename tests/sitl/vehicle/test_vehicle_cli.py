@@ -23,7 +23,11 @@ def test_sitl_runs_standalone_streams_heartbeats_and_stops_cleanly_on_ctrl_c():
     try:
         first = proc.stdout.readline()
         assert f"udpout:127.0.0.1:{port}" in first and "px4" in first
-        hb = listener.recv_match(type="HEARTBEAT", blocking=True, timeout=10)
+        hb = None
+        deadline = time.monotonic() + 10
+        while hb is None and time.monotonic() < deadline:
+            msg = listener.recv_match(type="HEARTBEAT", blocking=True, timeout=1)
+            hb = msg if msg is not None and msg.get_srcComponent() == 1 else None
         assert hb is not None and hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_PX4
         time.sleep(0.5)
         proc.send_signal(signal.SIGINT)

@@ -20,13 +20,17 @@ def test_px4_boot_telemetry_rates_and_sim_time_stamps(px4):
     got = px4.run(2.0)
     counts: dict[str, int] = {}
     for m in got:
-        counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
+        if m.get_srcComponent() == 1:  # the autopilot; PX4's gimbal component beats too
+            counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
+    gimbal = [m for m in got if m.get_srcComponent() == M.MAV_COMP_ID_GIMBAL]
+    assert gimbal and all(m.get_type() == "HEARTBEAT" and m.autopilot == M.MAV_AUTOPILOT_INVALID
+                          for m in gimbal)
     # DESIGN's PX4 rates over 2 s (+-1 for the window edges).
     for name, hz in {"ATTITUDE": 100, "ATTITUDE_QUATERNION": 50, "GLOBAL_POSITION_INT": 50,
                      "LOCAL_POSITION_NED": 30, "DISTANCE_SENSOR": 10, "ALTITUDE": 10,
                      "SYS_STATUS": 5, "EXTENDED_SYS_STATE": 5, "HEARTBEAT": 1}.items():
         assert abs(counts.get(name, 0) - 2 * hz) <= 2, (name, counts.get(name))
-    hb = [m for m in got if m.get_type() == "HEARTBEAT"][-1]
+    hb = [m for m in got if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1][-1]
     assert hb.autopilot == M.MAV_AUTOPILOT_PX4 and hb.type == M.MAV_TYPE_QUADROTOR
     assert px4_mode(hb) == (3, 0)  # POSCTL
     assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
@@ -83,6 +87,11 @@ def test_px4_arm_takeoff_offboard_body_velocity_yaw_rate_land_disarm(px4):
     assert ess.landed_state == M.MAV_LANDED_STATE_ON_GROUND
     ds = [m for m in px4.received if m.get_type() == "DISTANCE_SENSOR"][-1]
     assert ds.current_distance >= 65524  # PX4's wrapped reading after touchdown
+    # ... and the gimbal-manager commands PX4 sends to component 0 at touchdown.
+    gimbal = [(m.command, m.target_component) for m in px4.received
+              if m.get_type() == "COMMAND_LONG"]
+    assert gimbal == [(M.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0),
+                      (M.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, 0)]
 
 
 def test_px4_land_descends_at_mpc_land_speed(px4):
