@@ -7,9 +7,11 @@ imported only then, since importing ``mavsdk`` has side effects. See docs/mavsdk
 from __future__ import annotations
 
 import dataclasses
+import logging
 import socket
 from typing import Any
 
+from mavsdk import LogLevel, log_subscribe
 from mavsdk.asyncio import Configuration, Mavsdk, MavsdkConnectionError
 
 from companion.clock import Clock
@@ -21,6 +23,16 @@ from companion.fc.url import FcEndpoint
 __all__ = ["MavsdkFlightController", "mavsdk_url", "open_mavsdk"]
 
 MAV_COMP_ID_ONBOARD_COMPUTER = 191
+
+_mavsdk_log = logging.getLogger(__name__ + ".mavsdk")
+_LEVELS = {LogLevel.DEBUG: logging.DEBUG, LogLevel.INFO: logging.INFO,
+           LogLevel.WARN: logging.WARNING, LogLevel.ERROR: logging.ERROR}
+
+
+def _to_logging(level: LogLevel, message: str, file: str | None, line: int) -> bool:
+    """MAVSDK's own log lines into Python logging (it would print them to stdout)."""
+    _mavsdk_log.log(_LEVELS.get(level, logging.INFO), "%s (%s:%d)", message, file, line)
+    return True  # handled: MAVSDK prints nothing itself
 
 
 def mavsdk_url(endpoint: FcEndpoint) -> str:
@@ -58,6 +70,7 @@ def open_mavsdk(endpoint: FcEndpoint, clock: Clock, *, connect_timeout_s: float 
                     f"cannot bind a UDP port on {endpoint.host}: {exc}") from exc
         local_port = endpoint.port
     url = mavsdk_url(endpoint)
+    log_subscribe(_to_logging)  # process-wide; idempotent
     runner = LoopThread()
     try:
         config = Configuration.create_manual(source_system, source_component, True)

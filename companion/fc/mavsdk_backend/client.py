@@ -107,6 +107,7 @@ class MavsdkFlightController(FlightController):
         self._feed: TelemetryFeed | None = None
         self._action: ActionAsync | None = None
         self._offboard: OffboardAsync | None = None
+        self._tasks: list[asyncio.Task] = []
         # The target streamed to the autopilot, shared with the loop thread's watchdog.
         self._target_lock = threading.Lock()
         self._target: Target | None = None
@@ -280,8 +281,9 @@ class MavsdkFlightController(FlightController):
         telemetry = TelemetryAsync(system)
         self._action = ActionAsync(system)
         self._offboard = OffboardAsync(system)
-        self._feed.start(telemetry)
-        asyncio.get_running_loop().create_task(self._watchdog(), name="mavsdk-setpoint-watchdog")
+        # asyncio keeps only weak references to tasks: hold them, or they vanish mid-flight
+        self._tasks = [*self._feed.start(telemetry), asyncio.get_running_loop().create_task(
+            self._watchdog(), name="mavsdk-setpoint-watchdog")]
 
     def wait_ready(self, timeout_s: float = 60.0, *, need_rangefinder: bool = False) -> None:
         self._need_connected()
