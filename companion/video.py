@@ -139,6 +139,9 @@ class DisplayOutput:
         self.close()
 
     def open(self) -> None:
+        """Open the full-screen window (again after a close; nothing if already open)."""
+        if self._root is not None:
+            return
         name = self.display or os.environ.get("DISPLAY")
         if not name:
             raise DisplayUnavailableError(
@@ -192,3 +195,11 @@ def _netpbm(image: np.ndarray) -> bytes:
         return b"P5 %d %d 255\n" % (width, height) + np.ascontiguousarray(image).tobytes()
     rgb = np.ascontiguousarray(image[:, :, ::-1])
     return b"P6 %d %d 255\n" % (width, height) + rgb.tobytes()
+
+
+def open_display_output(display: str | None = None, origin: tuple[int, int] = (0, 0)
+                        ) -> DisplayOutput:
+    """A :class:`DisplayOutput`, already open (DisplayUnavailableError on a headless machine)."""
+    output = DisplayOutput(display, origin)
+    output.open()
+    return output

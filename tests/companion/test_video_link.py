@@ -17,6 +17,7 @@ from companion.video import (
     DisplayUnavailableError,
     VideoFanout,
     VideoRecorder,
+    open_display_output,
 )
 from sitl.camera import Camera, CameraParams
 from sitl.pose import Pose
@@ -88,7 +89,7 @@ def test_fanout_feeds_every_sink(tmp_path: Path) -> None:
 def test_headless_machine_gets_a_clear_one_line_error(monkeypatch) -> None:
     monkeypatch.delenv("DISPLAY", raising=False)
     with pytest.raises(DisplayUnavailableError, match="DISPLAY is not set") as caught:
-        DisplayOutput().open()
+        open_display_output()
     assert "\n" not in str(caught.value)
 
 
@@ -122,7 +123,7 @@ def test_display_shows_the_frame_on_the_screen(xvfb: str) -> None:
     image = np.zeros((720, 1280, 3), dtype=np.uint8)
     image[:, :640] = (255, 0, 0)        # BGR blue on the left
     image[200:300, 900:1000] = (0, 200, 0)
-    with DisplayOutput(display=xvfb) as display:
+    with open_display_output(display=xvfb) as display:
         display.send(VideoFrame(0, 0.0, np.full((720, 1280), 77, dtype=np.uint8)))
         display.send(VideoFrame(1, 0.0, image))
         shot = np.asarray(ImageGrab.grab(xdisplay=xvfb))[:, :, :3]
