@@ -1,18 +1,20 @@
 """The DUT's landing controller: the paper's two-stage P control, with its two weaknesses fixed.
 
 Stage ``align``: hold altitude (v_z = 0) and steer the centre of mass over the pad's centre and
-the heading onto the pad's, v = K1 * d (+ a small bounded integral against velocity bias),
-yaw rate = K3 * dtheta. The descent starts only after the position and heading errors have stayed
-inside the align window for ``dwell_s`` (the paper switched before the heading had converged).
+the heading onto the pad's, v = K1(h) * d + I, yaw rate = K3 * dtheta. K1 falls as 1/h above
+about 2 m (tilt coupling, below); I is a small bounded integral against the autopilot's velocity
+drift. The descent starts only after the position and heading errors have stayed inside the align
+window for ``dwell_s`` (the paper switched before the heading had converged).
 
 Stage ``descend``: keep both laws running and descend with
 v_z = K2 * (h - H_L) + v_min (clamped to v_max): fast high up, arriving at H_L at a gentle
 ``descent_min_m_s``. The descent slows, and stops, as the errors leave the window, so the pad stays
-centred while the view shrinks. At H_L the command says ``land`` once the errors are inside the
-(tighter) land window; until then it hovers at H_L and keeps correcting.
+centred while the view shrinks. At H_L the vehicle holds H_L and the command says ``land`` once
+the pad is inside the (tighter) land window and at rest for ``land_dwell_s``; the longer it hovers
+there the wider that window gets, so drift cannot keep it hovering for ever.
 
-The altitude goes through :class:`~zynq.altitude_filter.AltitudeFilter` and H_L trips only on a
-fresh accepted reading (the paper's second weakness: a single bad reading tripped it).
+The altitude goes through :class:`~zynq.altitude_filter.AltitudeFilter` and H_L is reached only
+on a fresh accepted reading (the paper's second weakness: a single bad reading tripped it).
 
 Geometry (DESIGN.md): the camera looks straight down from ``camera_forward_m`` ahead of and
 ``camera_down_m`` below the centre of mass, image top = forward, focal length ``focal_px``. A pad
@@ -27,9 +29,10 @@ can do to find the pad again; the companion's watchdog, geofence and overall tim
 when to give up. Unknown altitude (no reading for a while): zero velocity, no stage change.
 
 Tilt: the camera is body-fixed and the DUT knows only the altitude, so an acceleration a tilts the
-view by about a/g and shifts the apparent pad by about h * a / g. ``max_accel_m_s2`` bounds the
-command's rate of change and the dwell window waits for the vehicle to settle, which keeps that
-error small where it matters (see docs/controller.md).
+view by about a/g and shifts the apparent pad by about h * a / g, which feeds back into the law.
+K1 = k1_height_m_s / h keeps that feedback the same fraction at every height, ``max_accel_m_s2``
+bounds the command's rate of change, and the hand-over waits for the vehicle to be at rest, which
+keeps the error small where it matters (see docs/controller.md).
 """
 
 from __future__ import annotations
