@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import math
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import cv2
@@ -37,6 +38,12 @@ HAZE_BGR = (150, 160, 158)
 # Far cut for the ground: rays meeting it beyond this many altitudes count as horizon haze/sky.
 FAR_ALTITUDES = 400.0
 MAX_CACHED_MAPS = 6
+COARSE = 16  # the smooth fields' grid is this many texels per cell
+FINE_TILE_CUTOFF = 64  # octaves finer than this many texels come from the periodic tile
+DETAIL_TOP_M = 1.024  # the coarsest octave of brightness detail
+DETAIL_PERIOD_CELLS = 32  # detail octaves repeat every this many of their own wavelengths
+DETAIL_CONTRAST = 0.16
+GRADIENT_HALF_SPAN_M = 20.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -164,6 +171,7 @@ class World:
         self.distractors = self._place_distractors(scene_rng)
         self.shadows = self._place_shadows(scene_rng)
         self._maps: OrderedDict[tuple[int, int, int], _GroundMap] = OrderedDict()
+        self._fine_tiles: dict[int, np.ndarray] = {}
         self._frame_effects: dict[tuple[int, int, bool], _FrameEffects] = {}
 
     # --- geometry the camera's ground truth needs -------------------------------------------
@@ -246,7 +254,7 @@ class World:
         level = int(np.clip(round(math.log2(max(gsd, 1e-9) / p.finest_m_px)), 0, p.levels - 1))
         while True:
             res = p.finest_m_px * 2.0 ** level
-            half = (p.map_px - 1) / 2.0 * res
+            half = p.map_px / 2.0 * res
             step = p.map_px * res / 8.0
             centre = np.round((lo + hi) / 2.0 / step)
             c_ne = centre * step
@@ -264,11 +272,13 @@ class World:
         p = self.params
         res = p.finest_m_px * 2.0 ** level
         step = p.map_px * res / 8.0
-        half = (p.map_px - 1) / 2.0 * res
+        half = p.map_px / 2.0 * res
+        # Texel-aligned origin (a whole number of texels from the world origin), so the
+        # periodic fine texture lines up between maps of a level.
         north0, east0 = ci * step + half, cj * step - half
         logger.debug("baking ground map level %d (%.1f mm/px) at %.1f N %.1f E",
                      level, res * 1e3, ci * step, cj * step)
-        bgr = self._bake(north0, east0, res, p.map_px)
+        bgr = self._bake(level, north0, east0, res)
         ground_map = _GroundMap(bgr, cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY), north0, east0, res)
         self._maps[key] = ground_map
         while len(self._maps) > MAX_CACHED_MAPS:
@@ -276,90 +286,148 @@ class World:
         return ground_map
 
     # --- baking a map -------------------------------------------------------------------------
+    # Full-resolution work is fixed-point uint8 OpenCV arithmetic (128 = 1.0 for factors);
+    # smooth fields are computed on a 16x coarser grid and upsampled, the fine texture comes
+    # from one periodic tile per level, and float work is confined to the windows of shapes.
 
-    def _bake(self, north0: float, east0: float, res: float, n_px: int) -> np.ndarray:
+    def _bake(self, level: int, north0: float, east0: float, res: float) -> np.ndarray:
         p = self.params
-        north = (north0 - np.arange(n_px) * res).astype(np.float32)
-        east = (east0 + np.arange(n_px) * res).astype(np.float32)
-        albedo = self._ground_albedo(north0, east0, res, n_px)
+        n_px = p.map_px
+        north = north0 - np.arange(n_px) * res
+        east = east0 + np.arange(n_px) * res
+        planes = self._ground_planes(level, north0, east0, res)
         for d in self.distractors:
-            self._stamp(albedo, north, east, res, d.north_m, d.east_m, d.yaw_rad, d.radius_m,
-                        d.sdf, np.float32(255.0 * d.shade) * np.ones(3, np.float32))
+            self._stamp(planes, north, east, res, d.north_m, d.east_m, d.yaw_rad, d.radius_m,
+                        d.sdf, (255.0 * d.shade,) * 3)
         m = p.marker
-        sheet_r = m.sheet_side_m / math.sqrt(2.0) + res
-        self._stamp(albedo, north, east, res, p.pad_north_m, p.pad_east_m, p.pad_yaw_rad,
-                    sheet_r, m.sheet_sdf, SHEET_BGR)
-        self._stamp(albedo, north, east, res, p.pad_north_m, p.pad_east_m, p.pad_yaw_rad,
-                    m.ring_outer_radius_m + res, m.figures_sdf, INK_BGR)
-        light = self._light(north, east, res)
-        return cv2.merge([cv2.multiply(plane, light, dtype=cv2.CV_8U) for plane in albedo])
+        self._stamp(planes, north, east, res, p.pad_north_m, p.pad_east_m, p.pad_yaw_rad,
+                    m.sheet_side_m / math.sqrt(2.0) + res, m.sheet_sdf, tuple(SHEET_BGR))
+        self._stamp(planes, north, east, res, p.pad_north_m, p.pad_east_m, p.pad_yaw_rad,
+                    m.ring_outer_radius_m + res, m.figures_sdf, tuple(INK_BGR))
+        light = self._light(north0, east0, north, east, res)
+        return cv2.merge([cv2.multiply(plane, light, scale=1.0 / 128.0) for plane in planes])
 
-    def _ground_albedo(self, north0: float, east0: float, res: float,
-                       n_px: int) -> list[np.ndarray]:
-        """The ground's colour as three float32 planes (B, G, R), 0..255 scale."""
+    def _coarse_grid(self, north0: float, east0: float,
+                     res: float) -> tuple[float, float, float, int]:
+        """Origin, texel and size of the grid 16x coarser than a map, aligned so that an
+        INTER_LINEAR resize by 16 puts its samples back at the right ground points."""
+        shift = (COARSE - 1) / 2.0 * res
+        return north0 - shift, east0 + shift, res * COARSE, self.params.map_px // COARSE
+
+    def _upsample(self, coarse: np.ndarray) -> np.ndarray:
+        n_px = self.params.map_px
+        return cv2.resize(coarse, (n_px, n_px), interpolation=cv2.INTER_LINEAR)
+
+    def _ground_planes(self, level: int, north0: float, east0: float,
+                       res: float) -> list[np.ndarray]:
+        """The bare ground's colour as three uint8 planes (B, G, R)."""
         p = self.params
+        n_px = p.map_px
         if not p.ground_texture:
-            return [np.full((n_px, n_px), v, np.float32) for v in PLAIN_GROUND_BGR]
+            return [np.full((n_px, n_px), round(v), np.uint8) for v in PLAIN_GROUND_BGR]
         seed = self._texture_seed
-        # (seed offset, lattice spacing, weight) of each octave; fields: 0 = grass/soil patches,
-        # 1 = fractal brightness detail down to two texels (finer would alias).
-        octaves: list[tuple[int, float, float, int]] = [(0, 7.0, 1.0, 0), (1, 3.1, 0.5, 0),
-                                                        (2, 1.3, 0.25, 0)]
-        spacing, index = 1.6, 3
-        while spacing >= 2.0 * res:
-            octaves.append((index, spacing, (spacing / 1.6) ** 0.12, 1))
-            spacing /= 2.0
-            index += 1
-        patches, detail = _octave_sum(seed, octaves, north0, east0, res, n_px)
-        soil = np.clip((patches - 0.25) * 2.0, 0.0, 1.0)
-        shade = 1.0 + 0.16 * p.texture_contrast * detail
-        channels = []
-        for c in range(3):
-            channel = soil * (SOIL_BGR[c] - GRASS_BGR[c])
-            channel += GRASS_BGR[c]
-            channel *= shade
-            channels.append(channel)
-        return channels
+        n0c, e0c, rc, nc = self._coarse_grid(north0, east0, res)
+        # Grass/soil patches and the coarse part of the brightness detail, world-anchored.
+        patches = np.zeros((nc, nc), np.float32)
+        for offset, spacing, weight in ((0, 7.0, 1.0), (1, 3.1, 0.5), (2, 1.3, 0.25)):
+            if spacing >= 2.0 * rc:
+                patches += weight * _value_noise(seed + offset, spacing, n0c, e0c, rc, nc)
+        soil = self._upsample(np.clip((patches - 0.25) * 510.0, 0, 255).astype(np.uint8))
+        detail = np.zeros((nc, nc), np.float32)
+        for octave, spacing in self._detail_octaves(res):
+            if spacing >= FINE_TILE_CUTOFF * res:
+                detail += _detail_weight(spacing) * _value_noise(
+                    seed + 10 + octave, spacing, n0c, e0c, rc, nc, DETAIL_PERIOD_CELLS)
+        contrast = DETAIL_CONTRAST * p.texture_contrast
+        coarse_shade = self._upsample(_to_factor_u8(1.0 + contrast * detail))
+        shade = cv2.multiply(coarse_shade, self._fine_texture(level, north0, east0, res),
+                             scale=1.0 / 128.0)
+        planes = []
+        for grass, dirt in zip(GRASS_BGR, SOIL_BGR):
+            base = cv2.convertScaleAbs(soil, alpha=(dirt - grass) / 255.0, beta=float(grass))
+            planes.append(cv2.multiply(base, shade, scale=1.0 / 128.0))
+        return planes
 
-    def _stamp(self, albedo: list[np.ndarray], north: np.ndarray, east: np.ndarray, res: float,
-               c_north: float, c_east: float, yaw: float, radius: float, sdf, colour) -> None:
+    def _detail_octaves(self, res: float) -> list[tuple[int, float]]:
+        """(index, spacing) of the brightness-detail octaves a map of texel ``res`` shows:
+        spacings finest * 2**index from two texels (finer would alias) to DETAIL_TOP_M."""
+        finest = self.params.finest_m_px
+        first = max(0, math.ceil(math.log2(2.0 * res / finest) - 1e-9))
+        last = math.floor(math.log2(DETAIL_TOP_M / finest) + 1e-9)
+        return [(i, finest * 2.0 ** i) for i in range(first, last + 1)]
+
+    def _fine_texture(self, level: int, north0: float, east0: float, res: float) -> np.ndarray:
+        """The fine brightness grain (octaves under 64 texels) for one map, as a uint8 factor.
+
+        Every detail octave is periodic in the world (DETAIL_PERIOD_CELLS lattice cells), so a
+        level's octaves under 64 texels tile a square of half the map exactly; one such tile
+        per level, placed at the map's world phase, gives the same grain as evaluating them.
+        """
+        tile = self._fine_tiles.get(level)
+        size = self.params.map_px // 2
+        if tile is None:
+            detail = np.zeros((size, size), np.float32)
+            for octave, spacing in self._detail_octaves(res):
+                texels = round(spacing / res)
+                if texels < FINE_TILE_CUTOFF:
+                    period = _periodic_noise(self._texture_seed + 10 + octave,
+                                             DETAIL_PERIOD_CELLS, texels)
+                    reps = size // period.shape[0]
+                    detail += _detail_weight(spacing) * np.tile(period, (reps, reps))
+            tile = _to_factor_u8(1.0 + DETAIL_CONTRAST * self.params.texture_contrast * detail)
+            self._fine_tiles[level] = tile
+        row0, col0 = round(-north0 / res) % size, round(east0 / res) % size
+        return np.tile(np.roll(tile, (-row0, -col0), axis=(0, 1)), (2, 2))
+
+    def _stamp(self, planes: list[np.ndarray], north: np.ndarray, east: np.ndarray, res: float,
+               c_north: float, c_east: float, yaw: float, radius: float,
+               sdf: Callable[[np.ndarray, np.ndarray], np.ndarray],
+               colour: tuple[float, float, float]) -> None:
         """Blend ``colour`` over the map where the shape given by ``sdf`` (in its own frame
         centred at (c_north, c_east), x along ``yaw``) covers it."""
-        rows = np.nonzero(np.abs(north - c_north) <= radius)[0]
-        cols = np.nonzero(np.abs(east - c_east) <= radius)[0]
-        if len(rows) == 0 or len(cols) == 0:
+        window = _window(north, east, c_north, c_east, radius)
+        if window is None:
             return
-        r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
-        dn = (north[r0:r1] - c_north)[:, None].astype(np.float64)
-        de = (east[c0:c1] - c_east)[None, :].astype(np.float64)
+        rows, cols = window
+        dn = (north[rows] - c_north)[:, None]
+        de = (east[cols] - c_east)[None, :]
         c, s = math.cos(yaw), math.sin(yaw)
-        x, y = c * dn + s * de, -s * dn + c * de
-        a = coverage(sdf(x, y), res).astype(np.float32)
-        for plane, value in zip(albedo, colour):
-            window = plane[r0:r1, c0:c1]
-            window *= 1.0 - a
-            window += a * value
+        a = coverage(sdf(c * dn + s * de, -s * dn + c * de), res)
+        for plane, value in zip(planes, colour):
+            blended = plane[rows, cols] * (1.0 - a) + a * value
+            plane[rows, cols] = np.clip(np.round(blended), 0, 255).astype(np.uint8)
 
-    def _light(self, north: np.ndarray, east: np.ndarray, res: float) -> np.ndarray:
-        """Multiplicative illumination: a broad gradient and the soft shadows."""
+    def _light(self, north0: float, east0: float, north: np.ndarray, east: np.ndarray,
+               res: float) -> np.ndarray:
+        """Illumination as a uint8 factor: a broad gradient and the soft shadows. Shadows whose
+        penumbra spans two coarse cells are drawn on the coarse grid, others in their windows
+        at full resolution."""
         p = self.params
+        n0c, e0c, rc, nc = self._coarse_grid(north0, east0, res)
+        north_c, east_c = n0c - np.arange(nc) * rc, e0c + np.arange(nc) * rc
         c, s = math.cos(self._light_dir_rad), math.sin(self._light_dir_rad)
-        along = (c * north[:, None] + s * east[None, :]) / 20.0
-        light = (1.0 + 0.5 * p.lighting_gradient * np.clip(along, -1.0, 1.0)).astype(np.float32)
+        along = (c * north_c[:, None] + s * east_c[None, :]) / GRADIENT_HALF_SPAN_M
+        coarse = 1.0 + 0.5 * p.lighting_gradient * np.clip(along, -1.0, 1.0)
+        sharp = []
         for sh in self.shadows:
-            reach = max(sh.semi_a_m, sh.semi_b_m) + sh.penumbra_m
-            rows = np.nonzero(np.abs(north - sh.north_m) <= reach)[0]
-            cols = np.nonzero(np.abs(east - sh.east_m) <= reach)[0]
-            if len(rows) == 0 or len(cols) == 0:
+            if sh.penumbra_m >= 2.0 * rc:
+                _shade_by(coarse, north_c, east_c, sh)
+            else:
+                sharp.append(sh)
+        light = self._upsample(_to_factor_u8(coarse))
+        for sh in sharp:
+            window = _shadow_window(north, east, sh)
+            if window is None:
                 continue
-            r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
-            dn = (north[r0:r1] - sh.north_m)[:, None]
-            de = (east[c0:c1] - sh.east_m)[None, :]
-            cy, sy = math.cos(sh.yaw_rad), math.sin(sh.yaw_rad)
-            sdf = _lobed_sdf(cy * dn + sy * de, -sy * dn + cy * de, sh.semi_a_m, sh.semi_b_m,
-                             sh.lobes)
-            umbra = coverage(sdf, max(sh.penumbra_m, res))
-            light[r0:r1, c0:c1] *= (1.0 - sh.strength * umbra).astype(np.float32)
+            # A penumbra is smooth: sample it every ``step`` texels and interpolate.
+            step = max(1, min(COARSE, 2 ** math.floor(math.log2(sh.penumbra_m / (2.0 * res)))))
+            rows, cols = window
+            sub_n, sub_e = north[rows][::step], east[cols][::step]
+            factor = np.ones((len(sub_n), len(sub_e)))
+            _shade_by(factor, sub_n, sub_e, sh)
+            shape = (cols.stop - cols.start, rows.stop - rows.start)
+            full = cv2.resize(factor.astype(np.float32), shape, interpolation=cv2.INTER_LINEAR)
+            light[window] = np.round(light[window] * full).astype(np.uint8)
         return light
 
     # --- the scene's random layout ------------------------------------------------------------
@@ -407,7 +475,7 @@ class World:
                               p.shadow_strength * float(rng.uniform(0.6, 1.0)),
                               float(rng.uniform(0.1, 0.4)),
                               tuple((float(rng.uniform(0.0, 0.25 / k)),
-                                     float(rng.uniform(0, 2 * math.pi))) for k in range(2, 7))))
+                                     float(rng.uniform(0, 2 * math.pi))) for k in range(2, 5))))
         return out
 
 
@@ -458,6 +526,59 @@ def _shade(bgr: tuple[int, int, int], gray: bool) -> tuple[int, ...]:
 def _ellipse_sdf(x: np.ndarray, y: np.ndarray, a: float, b: float) -> np.ndarray:
     """An approximate signed distance to an ellipse (exact on the axes; fine for soft shapes)."""
     return (np.hypot(x / a, y / b) - 1.0) * min(a, b)
+
+
+def _detail_weight(spacing_m: float) -> float:
+    """Amplitude of a detail octave: slowly falling towards fine scales (a pinkish spectrum)."""
+    return (spacing_m / DETAIL_TOP_M) ** 0.12
+
+
+def _to_factor_u8(factor: np.ndarray) -> np.ndarray:
+    """A multiplicative factor as uint8 fixed point, 128 = 1.0 (so up to about 2.0)."""
+    return np.clip(np.round(factor * 128.0), 0, 255).astype(np.uint8)
+
+
+def _window(north: np.ndarray, east: np.ndarray, c_north: float, c_east: float,
+            radius: float) -> tuple[slice, slice] | None:
+    """Rows and columns of a map within ``radius`` of a point (north decreases with rows)."""
+    r0 = int(np.searchsorted(-north, -(c_north + radius)))
+    r1 = int(np.searchsorted(-north, -(c_north - radius), side="right"))
+    c0 = int(np.searchsorted(east, c_east - radius))
+    c1 = int(np.searchsorted(east, c_east + radius, side="right"))
+    if r0 >= r1 or c0 >= c1:
+        return None
+    return slice(r0, r1), slice(c0, c1)
+
+
+def _periodic_noise(seed: int, cells: int, texels: int) -> np.ndarray:
+    """Value noise on a torus of ``cells`` lattice cells of ``texels`` each (cubic)."""
+    jj, ii = np.mgrid[0:cells, 0:cells]
+    lattice = np.pad(_hash_uniform(ii, jj, seed), 2, mode="wrap")
+    size = cells * texels
+    to_lattice = np.array([[1.0 / texels, 0.0, 2.0], [0.0, 1.0 / texels, 2.0]])
+    return cv2.warpAffine(lattice, to_lattice, (size, size),
+                          flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP)
+
+
+def _shadow_window(north: np.ndarray, east: np.ndarray,
+                   shadow: Shadow) -> tuple[slice, slice] | None:
+    # Lobes reach at most 1.6 times the semi-axis.
+    return _window(north, east, shadow.north_m, shadow.east_m,
+                   max(shadow.semi_a_m, shadow.semi_b_m) * 1.6 + shadow.penumbra_m)
+
+
+def _shade_by(factor: np.ndarray, north: np.ndarray, east: np.ndarray, shadow: Shadow) -> None:
+    """Multiply ``factor`` (on the grid ``north`` x ``east``) by one shadow, in its window."""
+    window = _shadow_window(north, east, shadow)
+    if window is None:
+        return
+    rows, cols = window
+    dn = (north[rows] - shadow.north_m)[:, None]
+    de = (east[cols] - shadow.east_m)[None, :]
+    c, s = math.cos(shadow.yaw_rad), math.sin(shadow.yaw_rad)
+    sdf = _lobed_sdf(c * dn + s * de, -s * dn + c * de, shadow.semi_a_m, shadow.semi_b_m,
+                     shadow.lobes)
+    factor[rows, cols] *= 1.0 - shadow.strength * coverage(sdf, shadow.penumbra_m)
 
 
 def _lobed_sdf(x: np.ndarray, y: np.ndarray, a: float, b: float,
@@ -517,43 +638,18 @@ def _hash_uniform(i: np.ndarray, j: np.ndarray, seed: int) -> np.ndarray:
     return ((x >> np.uint64(11)).astype(np.float64) * (2.0 / 2**53) - 1.0).astype(np.float32)
 
 
-def _octave_sum(seed: int, octaves: list[tuple[int, float, float, int]], north0: float,
-                east0: float, res: float, n_px: int) -> tuple[np.ndarray, np.ndarray]:
-    """Weighted sums of value-noise octaves (seed offset, spacing, weight, field index) into two
-    fields on the map's grid. Coarse octaves are evaluated on coarser grids and brought up by
-    exact 2x resizes (a pyramid), so only the finest ones cost full-resolution work."""
-    top = 16 if n_px % 16 == 0 else 1
-    fields: list[np.ndarray] | None = None
-    factor = top
-    while factor >= 1:
-        n_f = n_px // factor
-        r_f = res * factor
-        # Grid origin at this factor: a 2x resize maps fine pixel x to coarse (x + 0.5)/2 - 0.5.
-        shift = (factor - 1) / 2.0 * res
-        n0_f, e0_f = north0 - shift, east0 + shift
-        if fields is None:
-            fields = [np.zeros((n_f, n_f), np.float32), np.zeros((n_f, n_f), np.float32)]
-        else:
-            fields = [cv2.resize(f, (n_f, n_f), interpolation=cv2.INTER_LINEAR) for f in fields]
-        for offset, spacing, weight, which in octaves:
-            level_factor = min(top, 2 ** max(0, math.floor(math.log2(spacing / (4.0 * res)))))
-            if level_factor == factor:
-                fields[which] += weight * _value_noise(seed + offset, spacing, n0_f, e0_f, r_f,
-                                                       n_f)
-        factor //= 2
-    assert fields is not None
-    return fields[0], fields[1]
-
-
 def _value_noise(seed: int, spacing_m: float, north0: float, east0: float, res: float,
-                 n_px: int) -> np.ndarray:
-    """Smooth noise anchored to the world: hashed values on a ``spacing_m`` lattice, cubic
-    interpolation onto the map's pixels (so every map and level sees the same field)."""
+                 n_px: int, period_cells: int | None = None) -> np.ndarray:
+    """Smooth noise anchored to the world: hashed values on a ``spacing_m`` lattice (periodic
+    every ``period_cells`` cells if given), cubic interpolation onto the map's pixels (so every
+    map and level sees the same field)."""
     # Lattice coordinates: column = east / spacing, row = -north / spacing.
     i0 = math.floor(east0 / spacing_m) - 2
     j0 = math.floor(-north0 / spacing_m) - 2
     count = int(math.ceil(n_px * res / spacing_m)) + 5
     jj, ii = np.mgrid[j0:j0 + count, i0:i0 + count]
+    if period_cells is not None:
+        ii, jj = ii % period_cells, jj % period_cells
     lattice = _hash_uniform(ii, jj, seed)
     scale = res / spacing_m
     map_to_lattice = np.array([[scale, 0.0, east0 / spacing_m - i0],

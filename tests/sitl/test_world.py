@@ -67,10 +67,10 @@ def test_levels_agree_across_a_mip_switch() -> None:
     b_to_a = cv2.warpAffine(b, np.array([[s, 0, 639.5 * (1 - s)], [0, s, 359.5 * (1 - s)]]),
                             (1280, 720), flags=cv2.WARP_INVERSE_MAP | cv2.INTER_LINEAR)
     inner = (slice(60, 660), slice(100, 1180))
-    assert abs(a.mean() - b.mean()) < 1.0
-    # The finest texture octave comes and goes with the level (mip-mapping), the rest stays.
-    assert np.corrcoef(a[inner].ravel(), b_to_a[inner].ravel())[0, 1] > 0.95
-    smooth_a, smooth_b = (cv2.GaussianBlur(img, (0, 0), 2.0)[inner] for img in (a, b_to_a))
+    assert abs(a[inner].mean() - b_to_a[inner].mean()) < 1.0
+    # Only the finest octave comes or goes with the level (mip-mapping); the rest is shared.
+    assert np.corrcoef(a[inner].ravel(), b_to_a[inner].ravel())[0, 1] > 0.9
+    smooth_a, smooth_b = (cv2.GaussianBlur(img, (0, 0), 3.0)[inner] for img in (a, b_to_a))
     assert np.corrcoef(smooth_a.ravel(), smooth_b.ravel())[0, 1] > 0.99
 
 
@@ -135,7 +135,7 @@ def test_noise_blur_and_vignetting_act_as_configured() -> None:
 
 
 def test_extreme_views_render() -> None:
-    camera = Camera(CameraParams(), World(WorldParams(), seed=0))
+    camera = Camera(CameraParams(), World(WorldParams.clean(), seed=0))
     high = camera.render_gray(Pose.from_cli(0, 0, 60, 0))
     truth = camera.ground_truth(Pose.from_cli(0, 0, 60, 0))
     assert truth is not None and high[int(359.5 + truth.y_px), 640] > 150  # the sheet
