@@ -32,7 +32,7 @@ import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -50,6 +50,11 @@ from protocol.messages import (
     YawRateSetpoint,
 )
 from zynq.video import FrameMode, FrameSink, VideoError, VideoFrame
+
+if TYPE_CHECKING:
+    from protocol.serial_link import PtyPair
+    from zynq.firmware import Firmware
+    from zynq.video import UnixFrameSender
 
 logger = logging.getLogger(__name__)
 
@@ -314,7 +319,7 @@ class InProcessTwin:
     that finds nothing sleeps for its timeout, as a silent serial port would.
     """
 
-    def __init__(self, firmware: object) -> None:
+    def __init__(self, firmware: Firmware) -> None:
         self.firmware = firmware
         self._out = bytearray()
 
@@ -380,7 +385,7 @@ class TwinProcess:
         self.link_options = link_options
         self.process: subprocess.Popen | None = None
         self._link: DutLink | None = None
-        self._pty = None
+        self._pty: PtyPair | None = None
         self._tmp: tempfile.TemporaryDirectory | None = None
 
     @property
@@ -424,7 +429,7 @@ class TwinProcess:
             raise
         logger.info("twin process %d on %s", self.process.pid, self._pty.dut_path)
 
-    def _connect(self, video: object) -> None:
+    def _connect(self, video: UnixFrameSender) -> None:
         from zynq.video import VideoError
 
         deadline = time.monotonic() + self.startup_timeout_s

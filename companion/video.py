@@ -20,10 +20,15 @@ import logging
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from zynq.video import FrameSink, VideoError, VideoFrame
+
+if TYPE_CHECKING:
+    from sitl.camera import Camera
+    from sitl.pose import Pose
 
 logger = logging.getLogger(__name__)
 
@@ -38,11 +43,11 @@ class DisplayUnavailableError(VideoError):
 class CameraFeed:
     """Frames of ``camera`` (a :class:`sitl.camera.Camera`) at a pose; grey is ~3x cheaper."""
 
-    def __init__(self, camera: object, grey: bool = True) -> None:
+    def __init__(self, camera: Camera, grey: bool = True) -> None:
         self.camera = camera
         self.grey = grey
 
-    def render(self, pose: object) -> np.ndarray:
+    def render(self, pose: Pose) -> np.ndarray:
         return self.camera.render_gray(pose) if self.grey else self.camera.render(pose)
 
 

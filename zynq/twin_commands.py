@@ -15,6 +15,7 @@ from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # the CLI imports this module for --help: keep numpy and the twin out of it
+    from protocol.serial_link import SerialLink
     from zynq.firmware import Firmware
     from zynq.video import FrameSource
 
@@ -69,9 +70,9 @@ def _run_dut(args: argparse.Namespace) -> int:
     return 0
 
 
-def serve(link: object, link_fd: int | None, source: FrameSource | None,
+def serve(link: SerialLink, link_fd: int | None, source: FrameSource | None,
           firmware: Firmware) -> None:
-    """Run the firmware on ``link`` (a :class:`protocol.serial_link.SerialLink`) until interrupted.
+    """Run the firmware on ``link`` until interrupted (KeyboardInterrupt) or the link fails.
 
     ``link_fd``, when known, lets the loop sleep in ``select`` until a byte or a frame comes;
     without it the loop waits on the link's read timeout instead.
@@ -110,7 +111,7 @@ def _fileno(port: object) -> int | None:
         return None
 
 
-def _send(link: object, data: bytes) -> None:
+def _send(link: SerialLink, data: bytes) -> None:
     if data:
         link.write(data)
 

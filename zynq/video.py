@@ -34,11 +34,14 @@ import struct
 import threading
 import time
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from protocol.errors import HilLandingError
+
+if TYPE_CHECKING:
+    import cv2
 
 logger = logging.getLogger(__name__)
 
@@ -417,7 +420,7 @@ class CaptureFrameSource:
                                         name="video-capture", daemon=True)
         self._thread.start()
 
-    def _run(self, capture: object) -> None:
+    def _run(self, capture: cv2.VideoCapture) -> None:
         import cv2
 
         is_file = isinstance(self.target, str) and not self.target.startswith("/dev/")
