@@ -2,8 +2,9 @@
 
 All figures come from one run on the same rendered 1280x720 BGR frames (the simulator's world
 with texture, shadows, distractors and noise); ArUco runs on one of those frames with a 4x4
-ArUco marker pasted where the pad is. Figures depend on the machine's load: the JSON carries the
-1-minute load average seen at the start.
+ArUco marker pasted where the pad is. Wall-clock figures depend on the machine's load: the JSON carries
+the 1-minute load average seen at the start, and for single-threaded runs also frames per
+CPU-second of this process (``*_cpu_fps``), which other processes hardly disturb.
 """
 
 from __future__ import annotations
@@ -56,15 +57,18 @@ def aruco_frame(frame: np.ndarray, side_px: int = 200) -> np.ndarray:
 
 
 def _rate(step: Callable[[int], object], count: int, seconds: float,
-          min_calls: int = 3) -> float:
-    """Calls per second of ``step(i)`` over at least ``seconds`` and ``min_calls`` calls."""
+          min_calls: int = 3) -> tuple[float, float]:
+    """Calls per second of ``step(i)`` over at least ``seconds`` and ``min_calls`` calls: by the
+    wall clock, and by this process's CPU time (what the calls cost whatever else runs on the
+    machine; meaningful for single-threaded calls only)."""
     step(0)  # warm-up (first-call allocations)
     calls = 0
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     while calls < min_calls or time.perf_counter() - start < seconds:
         step(calls % count)
         calls += 1
-    return calls / (time.perf_counter() - start)
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+    return calls / wall, calls / max(cpu, 1e-9)
 
 
 def _with_threads(threads: int, fn: Callable[[], float]) -> float:
@@ -101,15 +105,20 @@ def bench_detector(seconds: float = 2.0, frames: Sequence[np.ndarray] | None = N
         return aruco.detectMarkers(aruco_img)
 
     default_threads = cv2.getNumThreads()
+    fast_1 = _with_threads(1, lambda: _rate(detect_fast, n, seconds))
+    fast_default = _rate(detect_fast, n, seconds)
+    pl_1 = _with_threads(1, lambda: _rate(lambda i: pl.run(frames[i]), n, seconds))
+    ref = _with_threads(1, lambda: _rate(lambda i: reference.measure(frames[i], *sizes[i]), n,
+                                         seconds / 2, min_calls=n))
+    aruco_default = _rate(detect_aruco, 1, seconds)
+    aruco_1 = _with_threads(1, lambda: _rate(detect_aruco, 1, seconds))
     figures: dict[str, object] = {
-        "fast_1thread_fps": _with_threads(1, lambda: _rate(detect_fast, n, seconds)),
-        "fast_default_fps": _rate(detect_fast, n, seconds),
-        "fast_pl_1thread_fps": _with_threads(1, lambda: _rate(lambda i: pl.run(frames[i]), n,
-                                                              seconds)),
-        "reference_fps": _rate(lambda i: reference.measure(frames[i], *sizes[i]), n,
-                               seconds / 2, min_calls=n),
-        "aruco_fps": _rate(detect_aruco, 1, seconds),
-        "aruco_1thread_fps": _with_threads(1, lambda: _rate(detect_aruco, 1, seconds)),
+        "fast_1thread_fps": fast_1[0], "fast_default_fps": fast_default[0],
+        "fast_pl_1thread_fps": pl_1[0], "reference_fps": ref[0],
+        "aruco_fps": aruco_default[0], "aruco_1thread_fps": aruco_1[0],
+        # Per CPU-second of this process: the same calls on an otherwise idle core.
+        "fast_1thread_cpu_fps": fast_1[1], "fast_pl_1thread_cpu_fps": pl_1[1],
+        "reference_cpu_fps": ref[1], "aruco_1thread_cpu_fps": aruco_1[1],
     }
     figures = {k: round(v, 1) for k, v in figures.items()}  # type: ignore[arg-type]
     figures.update({"frame": "1280x720 BGR", "frames": n, "pads_found": found,
