@@ -7,7 +7,7 @@ streams only HEARTBEAT until SET_MESSAGE_INTERVAL or REQUEST_DATA_STREAM asks. M
 unknown and unhandled messages are counted in ``stats`` and otherwise ignored.
 
 The endpoint reads the vehicle through a small surface (``time_s``, ``commander``, ``params``,
-``personality``, ``rangefinder_params``, ``estimated_position_ned``, ``estimated_velocity_ned``, ``attitude_quaternion``,
+``personality``, ``rangefinder_params``, ``home``, ``estimated_position_ned``, ``estimated_velocity_ned``, ``attitude_quaternion``,
 ``body_rates``, ``attitude_euler``, ``pose``, ``range_m``, ``on_ground``).
 """
 
@@ -51,6 +51,7 @@ _RESULTS = {
     Result.UNSUPPORTED: mavlink2.MAV_RESULT_UNSUPPORTED,
 }
 _FORCE_MAGIC = 21196
+_INT32_MAX = 2**31 - 1
 _SENSORS = (mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL
             | mavlink2.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
             | mavlink2.MAV_SYS_STATUS_SENSOR_GPS | mavlink2.MAV_SYS_STATUS_SENSOR_LASER_POSITION
@@ -200,7 +201,13 @@ class MavlinkEndpoint:
 
     def _command(self, msg: Any, command: int, p: list[float]) -> None:
         self.stats["commands"] += 1
-        result = self._execute(command, p)
+        try:
+            result = self._execute(command, p)
+        except (ValueError, OverflowError, struct.error) as exc:
+            # Parameters no autopilot could use: refuse, but always answer.
+            logger.warning("command %d with parameters %s failed: %s", command, p, exc)
+            self.stats["malformed"] += 1
+            result = Result.FAILED
         logger.debug("command %d %s -> %s", command, p, result)
         self._mav.command_ack_send(command, _RESULTS[result], 0, 0, msg.get_srcSystem(),
                                    msg.get_srcComponent())
@@ -229,9 +236,10 @@ class MavlinkEndpoint:
             name = self._name_of(_as_int(p[0]))
             if name is None:
                 return Result.UNSUPPORTED
-            interval = self._interval_s.get(name, math.inf)
-            self._mav.message_interval_send(_as_int(p[0]),
-                                            int(interval * 1e6) if math.isfinite(interval) else -1)
+            interval_us = self._interval_s.get(name, math.inf) * 1e6
+            self._mav.message_interval_send(
+                _as_int(p[0]), min(int(interval_us), _INT32_MAX) if math.isfinite(interval_us)
+                else -1)
             return Result.ACCEPTED
         if command == mavlink2.MAV_CMD_REQUEST_MESSAGE:
             name = self._name_of(_as_int(p[0]))
@@ -444,10 +452,11 @@ class MavlinkEndpoint:
                                            hdg)
 
     def _send_home_position(self) -> None:
-        par = self._v.params
-        lat, lon = self._latlon_e7(0.0, 0.0)
+        par, home = self._v.params, self._v.home
+        lat, lon = self._latlon_e7(home.north_m, home.east_m)
         self._mav.home_position_send(lat, lon, int(round(par.home_alt_amsl_m * 1000.0)),
-                                     0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+                                     home.north_m, home.east_m, 0.0, [1.0, 0.0, 0.0, 0.0],
+                                     0.0, 0.0, 0.0,
                                      int(self._v.time_s * 1e6))
 
     def _send_distance_sensor(self) -> None:

@@ -81,7 +81,7 @@ class VehicleParams:
     land_detect_time_s: float = 1.0        # ground contact this long with low thrust -> landed
     disarm_after_land_s: float = 2.0       # COM_DISARM_LAND
     disarm_preflight_s: float = 10.0       # COM_DISARM_PRFLT: armed but never took off
-    home_lat_deg: float = 47.397742        # PX4 SITL default home
+    home_lat_deg: float = 47.397742        # PX4 SITL default home: geodetic world origin
     home_lon_deg: float = 8.545594
     home_alt_amsl_m: float = 488.0
 

@@ -1,8 +1,10 @@
 """SimulatedVehicle: the facade over dynamics, control, commander and the MAVLink endpoint.
 
-Frames: the true pose is in the world frame (NED, home at the origin unless ``home`` says
-otherwise). The autopilot's local frame (LOCAL_POSITION_NED, setpoints) has its origin at the
-home, as PX4's EKF origin is where it booted; its position estimate drifts (see params).
+Frames: the true pose is in the world frame (NED, the pad's centre at the origin). The
+autopilot's local frame (LOCAL_POSITION_NED, setpoints) is the world frame: its origin (the
+EKF origin, geodetic ``params.home_lat_deg``/``home_lon_deg``) is the world origin, wherever the
+vehicle was put down; ``home`` (default: the origin) is only where it sits after a reset, and
+HOME_POSITION reports it. Its position estimate drifts (see params).
 
 Time: ``advance(dt)`` is the lockstep hook: it drains inbound MAVLink, steps the physics at
 ``physics_rate_hz`` (leftover fractions carry to the next call), and sends the telemetry due
@@ -107,7 +109,7 @@ class SimulatedVehicle:
         home = home or Pose()
         if not all(math.isfinite(v) for v in (home.north_m, home.east_m, home.yaw_rad)):
             raise VehicleConfigError(f"home must be finite, got {home}")
-        self._home = (home.north_m, home.east_m, 0.0)
+        self._home = Pose(home.north_m, home.east_m, 0.0, 0.0, 0.0, home.yaw_rad)
         rng = np.random.default_rng([self._seed, self._trial])
         self._trial += 1
         par = self.params
@@ -136,6 +138,11 @@ class SimulatedVehicle:
         return Pose(p[0], p[1], p[2], roll, pitch, yaw)
 
     @property
+    def home(self) -> Pose:
+        """Where the vehicle was put down at the last reset (world frame)."""
+        return self._home
+
+    @property
     def velocity_ned(self) -> tuple[float, float, float]:
         v = self._body.v
         return (v[0], v[1], v[2])
@@ -156,7 +163,7 @@ class SimulatedVehicle:
 
     @property
     def estimated_position_ned(self) -> list[float]:
-        """The autopilot's position estimate in its local frame (origin at home), drifting."""
+        """The autopilot's position estimate (local frame = world frame), drifting."""
         return list(self._est_pos)
 
     @property
@@ -284,8 +291,8 @@ class SimulatedVehicle:
         pd = self._pos_drift
         pd[0] += (dv[0] - pd[0] * leak) * h
         pd[1] += (dv[1] - pd[1] * leak) * h
-        p, v, home = body.p, body.v, self._home
-        est_pos = [p[0] - home[0] + pd[0], p[1] - home[1] + pd[1], p[2]]
+        p, v = body.p, body.v
+        est_pos = [p[0] + pd[0], p[1] + pd[1], p[2]]
         est_vel = [v[0] + dv[0], v[1] + dv[1], v[2]]
         self._est_pos, self._est_vel = est_pos, est_vel
         q = body.q

@@ -151,6 +151,13 @@ def test_set_message_interval_changes_a_stream_in_simulated_time(px4):
                                   M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 0, 0, 0, 0, 0, 0)
     replies = [m for m in px4.run(0.05) if m.get_type() == "MESSAGE_INTERVAL"]
     assert replies and replies[0].interval_us == 200_000
+    # An absurd interval (found by the fuzz test) is kept, and reported as the int32 maximum.
+    assert px4.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ALTITUDE, 3e38) \
+        == M.MAV_RESULT_ACCEPTED
+    assert px4.command(M.MAV_CMD_GET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ALTITUDE) \
+        == M.MAV_RESULT_ACCEPTED
+    replies = [m for m in px4.received[-20:] if m.get_type() == "MESSAGE_INTERVAL"]
+    assert replies[-1].interval_us == 2**31 - 1
 
 
 def test_malformed_unknown_and_foreign_traffic_is_counted_not_fatal(px4):

@@ -128,5 +128,6 @@ def test_reset_puts_the_vehicle_back_on_the_ground_disarmed_at_the_new_home():
     assert v.time_s == t  # a reposition, not a reboot: time runs on
     assert v.pose == Pose(3.0, -2.0, 0.0, 0.0, 0.0, 1.0)
     v.advance(1.0)
-    assert v.estimated_position_ned == [0.0, 0.0, 0.0]  # local frame origin: the home
+    assert v.estimated_position_ned == [3.0, -2.0, 0.0]  # local frame = world frame (pad)
+    assert v.home == Pose(3.0, -2.0, 0.0, 0.0, 0.0, 1.0)
     assert v.commander.arm(v.time_s).value == "accepted"  # pre-arm checks passed long ago
