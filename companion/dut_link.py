@@ -74,6 +74,14 @@ class DutTimeoutError(DutLinkError, TimeoutError):
         self.waited_s = waited_s
 
 
+class DutReplyLostError(DutLinkError):
+    """The DUT answered a frame but the line garbled the reply; ``frame_id`` names the frame."""
+
+    def __init__(self, message: str, frame_id: int) -> None:
+        super().__init__(message)
+        self.frame_id = frame_id
+
+
 class ByteLink(Protocol):
     """What :class:`DutLink` needs of a link; :class:`protocol.serial_link.SerialLink` is one."""
 
@@ -137,7 +145,15 @@ class DutLink:
         self._unasked: collections.deque[tuple[int, float]] = collections.deque()
         self._cycle: tuple[int | None, float] | None = None  # the frame of the DUT's current a:
         self._velocity: VelocitySetpoint | None = None
+        self._lost: int | None = None  # the last frame whose reply the line garbled
+        # For spotting a stall after garbled input: when the DUT was last heard, and the
+        # decoder's noise count then; and whether the last exchange timed out.
+        self._heard_s = time.monotonic()
+        self._garbled_at_last_message = 0
+        self._resync = False
+        self._nudged_cycle = False  # the open cycle was opened by a nudge, not by an a:
         self.unexpected = 0
+        self.nudges = 0  # answer sets resent unasked (see _nudge)
         self.last_message: DutMessage | None = None
 
     def __enter__(self) -> DutLink:
@@ -166,7 +182,9 @@ class DutLink:
         self._trigger(False, timeout_s)
         self._trigger(True, max(timeout_s - (time.monotonic() - started), self.retry_s))
         self._running = True
-        self._cycle = self._velocity = None
+        self._cycle = self._velocity = self._lost = None
+        self._resync = self._nudged_cycle = False
+        self._garbled_at_last_message = self._garbled()
         self._unasked.clear()
 
     def stop(self, timeout_s: float = 5.0) -> None:
@@ -213,6 +231,10 @@ class DutLink:
                     return reply
                 self.unexpected += 1
                 logger.warning("dropped a late reply to frame %s", reply.frame_id)
+            if self._lost == frame_id:
+                raise DutReplyLostError(f"the DUT's reply to frame {frame_id} was garbled on "
+                                        "the line", frame_id)
+        self._resync = True
         last = "nothing" if self.last_message is None else repr(self.last_message)
         why = f"; video: {video_error}" if video_error else ""
         raise DutTimeoutError(
@@ -253,6 +275,7 @@ class DutLink:
         if not keep_older:
             self._unasked.clear()
         self._unasked.append((frame.frame_id, time.monotonic()))
+        self._heard_s = time.monotonic()  # a stall is counted from here: the DUT has a frame
         try:
             self._video.send(frame)
         except VideoError as exc:
@@ -264,9 +287,22 @@ class DutLink:
         messages = self._decoder.feed(self._link.read(min(max(timeout_s, 0.0), READ_SLICE_S)))
         if messages:
             self.last_message = messages[-1]
+            self._heard_s = time.monotonic()
         return messages
 
+    def _garbled(self) -> int:
+        return self._decoder.malformed + self._decoder.skipped_bytes
+
     def _service(self, messages: list[DutMessage], altitude_m: float) -> list[DutReply]:
+        # A y: comes right behind its v:, and garbled input followed by silence means a lost
+        # request: either way, after retry_s of silence the DUT will not go on by itself.
+        suspicious = self._velocity is not None or self._garbled() > self._garbled_at_last_message
+        if not messages and self._running and (
+                self._resync
+                or (suspicious and time.monotonic() - self._heard_s >= self.retry_s)):
+            self._nudge(altitude_m)
+        if messages:
+            self._garbled_at_last_message = self._garbled()
         replies = []
         for message in messages:
             reply = self._on_message(message, altitude_m)
@@ -277,9 +313,13 @@ class DutLink:
     def _on_message(self, message: DutMessage, altitude_m: float) -> DutReply | None:
         if isinstance(message, NeedAltitude):
             self._velocity = None
-            # With no frame of ours waiting the DUT has its own video (a camera, a file): the
-            # reply then belongs to no frame of ours and its latency counts from this request.
-            self._cycle = self._unasked.popleft() if self._unasked else (None, time.monotonic())
+            if self._nudged_cycle:
+                self._nudged_cycle = False  # the a: a nudge gave up on came after all
+            else:
+                # With no frame of ours waiting the DUT has its own video (camera, file): the
+                # reply belongs to no frame of ours and its latency counts from this request.
+                self._cycle = (self._unasked.popleft() if self._unasked
+                               else (None, time.monotonic()))
             self._link.write(encode_altitude(min(max(altitude_m, 0.0), MAX_ALTITUDE_M)))
         elif isinstance(message, NeedFigures):
             self._link.write(encode_figures(*self._figures(altitude_m)))
@@ -291,6 +331,8 @@ class DutLink:
             velocity, self._velocity = self._velocity, None
             return self._reply(False, velocity.vx_m_s, velocity.vy_m_s, velocity.vz_m_s,
                                message.yaw_rate_deg_s)
+        elif isinstance(message, YawRateSetpoint) and self._cycle is not None:
+            self._lose_cycle("its v: was garbled")
         elif isinstance(message, Land) and self._cycle is not None:
             self._running = False
             return self._reply(True, 0.0, 0.0, 0.0, 0.0)
@@ -301,10 +343,41 @@ class DutLink:
             logger.debug("unexpected %r", message)
         return None
 
+    def _nudge(self, altitude_m: float) -> None:
+        """The line garbled something and the DUT went quiet, or the last wait timed out: a
+        request or an answer was probably lost, and the DUT may wait for answers for ever.
+
+        Send the whole answer set, as if it had asked: a DUT waiting for the altitude takes
+        ``Am``/``Ac`` and then ``C``/``S``, one waiting for the figures takes ``C``/``S``, and one
+        waiting for nothing ignores them all. A ``v:`` seen without its ``y:`` is given up.
+        """
+        self._resync = False
+        self._heard_s = time.monotonic()  # at most one nudge per retry_s of silence
+        if self._velocity is not None:
+            self._lose_cycle("its y: was garbled")
+            return
+        if self._cycle is None and self._unasked:
+            self._cycle = self._unasked.popleft()  # its a: was lost
+            self._nudged_cycle = True
+        self.nudges += 1
+        logger.info("DUT quiet after garbled input: resending the answers (frame %s)",
+                    self._cycle[0] if self._cycle else None)
+        self._link.write(encode_altitude(min(max(altitude_m, 0.0), MAX_ALTITUDE_M))
+                         + encode_figures(*self._figures(altitude_m)))
+
+    def _lose_cycle(self, why: str) -> None:
+        assert self._cycle is not None
+        self._lost = self._cycle[0]
+        logger.warning("reply to frame %s lost: %s", self._lost, why)
+        self._cycle = self._velocity = None
+        self._nudged_cycle = False
+        self.unexpected += 1
+
     def _reply(self, land: bool, vx: float, vy: float, vz: float, rate: float) -> DutReply:
         assert self._cycle is not None  # setpoints are only accepted inside a cycle
         frame_id, sent = self._cycle
         self._cycle = None
+        self._nudged_cycle = False
         return DutReply(frame_id, land, vx, vy, vz, rate, time.monotonic() - sent)
 
     def close(self) -> None:
@@ -445,6 +518,19 @@ class TwinProcess:
                     raise DutTimeoutError(f"twin process not ready within "
                                           f"{self.startup_timeout_s:g} s", "video socket",
                                           self.startup_timeout_s) from None
+
+    def inject(self, data: bytes, toward_pc: bool = True) -> None:
+        """Put ``data`` on the line as noise would: toward the PC (as if the twin sent it) or
+        toward the twin (as if the PC did). For fault tests; bytes written while the other side
+        writes may land inside its message."""
+        if self._pty is None:
+            raise DutLinkError("twin process is not open")
+        path = self._pty.dut_path if toward_pc else self._pty.pc_path
+        fd = os.open(path, os.O_WRONLY | os.O_NOCTTY)
+        try:
+            os.write(fd, data)
+        finally:
+            os.close(fd)
 
     def kill(self) -> None:
         """Kill the twin at once, as a crash would (the link then times out)."""

@@ -12,6 +12,7 @@ import pytest
 from companion.dut_link import (
     DutLink,
     DutLinkError,
+    DutReplyLostError,
     DutTimeoutError,
     InProcessTwin,
     TwinProcess,
@@ -199,6 +200,23 @@ def test_lockstep_over_a_pty_matches_the_in_process_twin(twin_process, images) -
     link.stop()
 
 
+def test_noise_on_the_pty_both_ways_is_skipped_and_counted(twin_process, images) -> None:
+    link = twin_process.link
+    link.start()
+    noise = b"\x00\xff#AmC~T1\r\n"  # frame letters too: the twin's decoder must resync
+    before = link.bad_messages
+    replies = []
+    for i, image in enumerate(images * 2):
+        twin_process.inject(noise, toward_pc=True)
+        twin_process.inject(noise, toward_pc=False)
+        reply = link.exchange(image, 0.1 * i, ALTITUDE_M)
+        replies.append((reply.vx_m_s, reply.vy_m_s, reply.vz_m_s, reply.yaw_rate_deg_s))
+    link.stop()
+    clean = fly(open_in_process_twin(), images)
+    assert replies == [c[2:] for c in clean]
+    assert link.bad_messages - before == len(noise) * len(replies)
+
+
 def test_real_time_over_a_pty_returns_replies_for_pushed_frames(images) -> None:
     with TwinProcess(lockstep=False) as twin:
         link = twin.link
@@ -260,3 +278,59 @@ def test_altitude_must_be_a_number(images) -> None:
     link.start()
     with pytest.raises(ValueError, match="finite"):
         link.exchange(images[0], 0.0, float("nan"))
+
+
+class Garble:
+    """Garbles chosen lines or frames on their way (a bit error on a real line)."""
+
+    def __init__(self, inner: InProcessTwin, line: bytes = b"", write: bytes = b"") -> None:
+        self.inner, self.line, self.write_target = inner, line, write
+
+    def write(self, data: bytes) -> None:
+        if self.write_target and data.startswith(self.write_target):
+            self.write_target = b""                  # once
+            data = b"#" + data[1:]
+        self.inner.write(data)
+
+    def read(self, timeout: float) -> bytes:
+        data = self.inner.read(timeout)
+        if self.line and self.line in data:
+            data = data.replace(self.line, b"#" + self.line[1:], 1)
+            self.line = b""                           # once
+        return data
+
+    def close(self) -> None:
+        pass
+
+
+@pytest.mark.parametrize("line", [b"a:\n", b"f:\n"])
+def test_a_garbled_request_is_recovered_by_resending_the_answers(images, line: bytes) -> None:
+    twin = InProcessTwin(default_firmware(FrameMode.EVERY))
+    link = DutLink(Garble(twin, line=line), twin, retry_s=0.05)
+    link.start()
+    reply = link.exchange(images[0], 0.0, ALTITUDE_M)
+    assert reply.frame_id == 0 and link.nudges == 1 and link.bad_messages > 0
+    assert link.exchange(images[1], 0.1, ALTITUDE_M).frame_id == 1
+
+
+@pytest.mark.parametrize("line", [b"v:", b"y:"])
+def test_a_garbled_reply_is_reported_and_the_next_frame_works(images, line: bytes) -> None:
+    twin = InProcessTwin(default_firmware(FrameMode.EVERY))
+    link = DutLink(Garble(twin, line=line), twin, retry_s=0.05, timeout_s=5.0)
+    link.start()
+    started = time.monotonic()
+    with pytest.raises(DutReplyLostError, match="frame 0 was garbled") as caught:
+        link.exchange(images[0], 0.0, ALTITUDE_M)
+    assert caught.value.frame_id == 0 and time.monotonic() - started < 1.0
+    assert link.exchange(images[1], 0.1, ALTITUDE_M).frame_id == 1
+
+
+def test_a_garbled_answer_times_out_once_then_the_link_resyncs(images) -> None:
+    """Our altitude answer is garbled on its way: the DUT waits for one that never comes."""
+    twin = InProcessTwin(default_firmware(FrameMode.EVERY))
+    link = DutLink(Garble(twin, write=b"Am"), twin, retry_s=0.05, timeout_s=0.3)
+    link.start()
+    with pytest.raises(DutTimeoutError, match="frame 0"):
+        link.exchange(images[0], 0.0, ALTITUDE_M)
+    assert link.exchange(images[1], 0.1, ALTITUDE_M).frame_id == 1
+    assert link.nudges == 1 and link.bad_messages >= 1   # frame 0's late reply was dropped
