@@ -7,12 +7,13 @@ Lockstep: the clock's sleep steps the vehicle, paced to at most 10x real time wh
 from __future__ import annotations
 
 import math
+import threading
 import time
 
 import numpy as np
 import pytest
 
-from companion.clock import LockstepClock
+from companion.clock import LockstepClock, WallClock
 from companion.fc import (CommandRejected, FlightController, FlightControllerConnectionError,
                           FlightControllerTimeout, LandedState, NotConnectedError,
                           open_flight_controller, parse_fc_url)
@@ -219,6 +220,34 @@ def test_ardupilot_is_refused_naming_the_alternative(make_pair):
     fc, _ = make_pair("ardupilot")
     with pytest.raises(FlightControllerConnectionError, match="--fc-backend pymavlink"):
         fc.connect(timeout_s=5.0)
+
+
+def test_real_time_against_a_free_running_vehicle():
+    """The wall-clock path: the vehicle runs in its own thread at a SITL-like speed factor."""
+    speed = 4.0
+    clock = WallClock(speed)
+    fc = open_flight_controller("udpin://127.0.0.1:0", clock, backend="mavsdk")
+    vehicle = SimulatedVehicle(mavlink_url=f"udpout:127.0.0.1:{fc.local_port}", seed=4)
+    stop = threading.Event()
+    runner = threading.Thread(target=vehicle.run_realtime, args=(speed, stop), daemon=True)
+    runner.start()
+    try:
+        fc.connect(timeout_s=5.0)
+        fc.wait_ready(timeout_s=20.0)
+        fc.arm()
+        fc.takeoff(4.0)
+        assert vehicle.pose.altitude_m == pytest.approx(4.0, abs=0.4)
+        fc.start_offboard()
+        fly_for(fc, 1.0, (1.0, 0.0, 0.0, 0.0))
+        assert vehicle.mode == "OFFBOARD" and horizontal_speed(vehicle) > 0.5
+        fc.land()
+        fc.wait_landed(timeout_s=30.0)
+        assert not vehicle.armed and vehicle.pose.altitude_m < 0.05
+    finally:
+        fc.close()
+        stop.set()
+        runner.join(2.0)
+        vehicle.close()
 
 
 @pytest.mark.slow
