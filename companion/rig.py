@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -29,6 +29,7 @@ from sitl.pose import Pose
 from sitl.rangefinder import Rangefinder
 
 if TYPE_CHECKING:
+    from companion.dut_link import TwinProcess
     from sitl.vehicle.vehicle import SimulatedVehicle
 
 log = logging.getLogger(__name__)
@@ -72,7 +73,7 @@ class Rig:
     camera: Camera
     rangefinder: Rangefinder
     vehicle: "SimulatedVehicle | None"     # the built-in vehicle, when it is in this process
-    kill_dut: Callable[[], None] | None = None  # fault injection (twin-pty only)
+    twin_process: "TwinProcess | None" = None  # the twin's own process (twin-pty): fault tests
 
     def pose(self) -> Pose | None:
         """The pose the world is rendered from: the truth in-process, else telemetry."""
@@ -114,8 +115,8 @@ def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
         world = World(WorldParams.clean() if config.clean else WorldParams(), seed=world_rng)
         camera = Camera(CameraParams(), world)
         rangefinder = Rangefinder(seed=range_rng)
-        dut, kill = _open_dut(config, stack)
-        yield Rig(config, clock, fc, dut, camera, rangefinder, vehicle, kill)
+        dut, twin_process = _open_dut(config, stack)
+        yield Rig(config, clock, fc, dut, camera, rangefinder, vehicle, twin_process)
 
 
 def _run_in_background(stack: ExitStack, vehicle) -> None:
@@ -131,7 +132,7 @@ def _run_in_background(stack: ExitStack, vehicle) -> None:
     stack.callback(halt)
 
 
-def _open_dut(config: RigConfig, stack: ExitStack) -> tuple[DutLink, Callable[[], None] | None]:
+def _open_dut(config: RigConfig, stack: ExitStack) -> tuple[DutLink, "TwinProcess | None"]:
     from zynq.video import FrameMode
 
     mode = FrameMode.EVERY if config.is_lockstep else FrameMode.LATEST
@@ -143,7 +144,7 @@ def _open_dut(config: RigConfig, stack: ExitStack) -> tuple[DutLink, Callable[[]
         from companion.dut_link import TwinProcess
 
         twin = stack.enter_context(TwinProcess(lockstep=config.is_lockstep))
-        return twin.link, twin.kill
+        return twin.link, twin
     from companion.dut_link import open_serial_dut
     from companion.video import open_display_output
 
