@@ -146,9 +146,10 @@ class DutLink:
         self._cycle: tuple[int | None, float] | None = None  # the frame of the DUT's current a:
         self._velocity: VelocitySetpoint | None = None
         self._lost: int | None = None  # the last frame whose reply the line garbled
-        # For spotting a stall after garbled input: when the DUT was last heard, and the
-        # decoder's noise count then; and whether the last exchange timed out.
-        self._heard_s = time.monotonic()
+        # For spotting a stalled DUT: when it was last heard; since when it has been quiet
+        # though it had something to answer (a frame sent, a nudge); the last nudge; the
+        # decoder's noise count at its last message; and whether the last exchange timed out.
+        self._heard_s = self._quiet_since = self._nudged_s = time.monotonic()
         self._garbled_at_last_message = 0
         self._resync = False
         self._nudged_cycle = False  # the open cycle was opened by a nudge, not by an a:
@@ -253,11 +254,11 @@ class DutLink:
         Waits up to ``timeout_s`` for the first bytes, then takes what keeps arriving at once
         (an in-process twin answers each of our answers immediately).
         """
-        replies = []
         messages = self._read(timeout_s)
+        replies = self._service(messages, altitude_m)
         while messages:
-            replies += self._service(messages, altitude_m)
             messages = self._read(0.0)
+            replies += self._service(messages, altitude_m)
         return replies
 
     def _check(self, altitude_m: float) -> None:
@@ -275,7 +276,7 @@ class DutLink:
         if not keep_older:
             self._unasked.clear()
         self._unasked.append((frame.frame_id, time.monotonic()))
-        self._heard_s = time.monotonic()  # a stall is counted from here: the DUT has a frame
+        self._quiet_since = time.monotonic()  # the DUT has a frame to answer from now on
         try:
             self._video.send(frame)
         except VideoError as exc:
@@ -287,7 +288,7 @@ class DutLink:
         messages = self._decoder.feed(self._link.read(min(max(timeout_s, 0.0), READ_SLICE_S)))
         if messages:
             self.last_message = messages[-1]
-            self._heard_s = time.monotonic()
+            self._heard_s = self._quiet_since = time.monotonic()
         return messages
 
     def _garbled(self) -> int:
@@ -295,11 +296,14 @@ class DutLink:
 
     def _service(self, messages: list[DutMessage], altitude_m: float) -> list[DutReply]:
         # A y: comes right behind its v:, and garbled input followed by silence means a lost
-        # request: either way, after retry_s of silence the DUT will not go on by itself.
+        # request: either way, after retry_s of silence the DUT will not go on by itself. A
+        # DUT silent for timeout_s (real time: an answer of ours was lost) gets a nudge too.
+        now = time.monotonic()
         suspicious = self._velocity is not None or self._garbled() > self._garbled_at_last_message
         if not messages and self._running and (
                 self._resync
-                or (suspicious and time.monotonic() - self._heard_s >= self.retry_s)):
+                or (suspicious and now - self._quiet_since >= self.retry_s)
+                or now - max(self._heard_s, self._nudged_s) >= self.timeout_s):
             self._nudge(altitude_m)
         if messages:
             self._garbled_at_last_message = self._garbled()
@@ -344,15 +348,17 @@ class DutLink:
         return None
 
     def _nudge(self, altitude_m: float) -> None:
-        """The line garbled something and the DUT went quiet, or the last wait timed out: a
-        request or an answer was probably lost, and the DUT may wait for answers for ever.
+        """The line garbled something and the DUT went quiet, or the last wait timed out, or the
+        DUT has been silent too long: a request or an answer was probably lost, and the DUT may
+        wait for answers for ever.
 
         Send the whole answer set, as if it had asked: a DUT waiting for the altitude takes
         ``Am``/``Ac`` and then ``C``/``S``, one waiting for the figures takes ``C``/``S``, and one
         waiting for nothing ignores them all. A ``v:`` seen without its ``y:`` is given up.
         """
         self._resync = False
-        self._heard_s = time.monotonic()  # at most one nudge per retry_s of silence
+        # At most one nudge per retry_s of silence (per timeout_s when nothing is suspicious).
+        self._quiet_since = self._nudged_s = time.monotonic()
         if self._velocity is not None:
             self._lose_cycle("its y: was garbled")
             return

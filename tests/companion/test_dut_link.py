@@ -334,3 +334,16 @@ def test_a_garbled_answer_times_out_once_then_the_link_resyncs(images) -> None:
         link.exchange(images[0], 0.0, ALTITUDE_M)
     assert link.exchange(images[1], 0.1, ALTITUDE_M).frame_id == 1
     assert link.nudges == 1 and link.bad_messages >= 1   # frame 0's late reply was dropped
+
+
+def test_real_time_resyncs_after_a_garbled_answer(images) -> None:
+    """In real time nothing times out: a DUT silent for timeout_s gets the answers resent."""
+    twin = InProcessTwin(default_firmware(FrameMode.LATEST))
+    link = DutLink(Garble(twin, write=b"Am"), twin, retry_s=0.05, timeout_s=0.2)
+    link.start()
+    replies = []
+    deadline = time.monotonic() + 5.0
+    while len(replies) < 3 and time.monotonic() < deadline:
+        replies += link.push(images[0], 0.0, ALTITUDE_M)
+        replies += link.poll(ALTITUDE_M, timeout_s=0.02)
+    assert len(replies) >= 3 and link.nudges >= 1
