@@ -106,7 +106,8 @@ def test_late_descent_reports_the_pad_from_square_and_rectangle(cameras, altitud
     detection = MarkerDetector().detect(camera.render(pose), *expected_sizes_px(altitude))
     assert detection.match is not None and detection.match.ring is None
     found = detection.measurement
-    assert math.hypot(found.x_px - truth.x_px, found.y_px - truth.y_px) <= 2.0
+    # Without the ring there is no perspective correction: about 1-2 px off at 2 m.
+    assert math.hypot(found.x_px - truth.x_px, found.y_px - truth.y_px) <= 3.0
     assert heading_error_deg(found.theta_rad, truth.theta_rad) <= 1.0
 
 

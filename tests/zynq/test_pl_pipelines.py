@@ -57,7 +57,7 @@ def test_low_contrast_blocks_inherit_then_fall_back_to_background() -> None:
     lo = np.full((5, 7), 100, np.uint8)
     hi = lo + 10
     lo[2, 1] = 20   # one block with contrast: threshold 65, dark side 20
-    params = PipelineParams(min_contrast=24, fill_passes=2)
+    params = PipelineParams(min_contrast=24, fill_passes=2, threshold_fraction=128)
     thr = block_thresholds(lo, hi, params)
     assert thr[2, 1] == 65
     assert thr[1, 0] == thr[3, 2] == 65        # lighter blocks one block away inherit
@@ -70,19 +70,21 @@ def test_contrast_must_also_be_relative_to_the_block_brightness() -> None:
     lo = np.array([[150, 20]], np.uint8)
     hi = np.array([[220, 90]], np.uint8)  # both 70 levels; 0.32 and 0.78 of their max
     thr = block_thresholds(lo, hi, PipelineParams(min_contrast=32, fill_passes=0))
-    assert thr.tolist() == [[0, 55]]
+    assert thr.tolist() == [[0, 20 + (70 * 96 >> 8)]]  # the default fraction 96/256
 
 
 def test_dark_interior_inherits_but_darker_ground_is_background() -> None:
     lo = np.array([[20, 20, 20, 70]], np.uint8)
     hi = np.array([[150, 30, 150, 80]], np.uint8)
     # Block 1 is uniform and as dark as its neighbours' dark side: the inside of a figure.
-    thr = block_thresholds(lo, hi, PipelineParams(min_contrast=24, fill_passes=3))
+    thr = block_thresholds(lo, hi, PipelineParams(min_contrast=24, fill_passes=3,
+                                                  threshold_fraction=128))
     assert thr[0, 1] == 85
     lo2 = np.array([[20, 50, 20]], np.uint8)
     hi2 = np.array([[150, 60, 150]], np.uint8)
     # Uniform ground at 50-60, darker than the threshold 85 but far from the dark side 20.
-    assert block_thresholds(lo2, hi2, PipelineParams(min_contrast=24))[0, 1] == 0
+    assert block_thresholds(lo2, hi2, PipelineParams(min_contrast=24,
+                                                     threshold_fraction=128))[0, 1] == 0
 
 
 @pytest.mark.parametrize("frame, message", [

@@ -43,21 +43,21 @@ def block_thresholds(block_min: np.ndarray, block_max: np.ndarray, params: Pipel
     """One uint8 threshold per block from its blurred min and max.
 
     A block with contrast (``max - min >= min_contrast`` and
-    ``(max - min) * 256 >= min_relative_contrast * max``) takes the mid-range
-    ``(min + max) >> 1``. A low-contrast block is decided pass by pass from the blocks around it
-    that already hold a threshold (``t`` = floor mean of their thresholds, ``d`` = of their dark
-    levels): if it reaches ``t`` (``max >= t``: lighter, or a sliver of an edge) or stays nearer
-    their dark side than ``t`` (``2 max < d + t``: the inside of a large figure) it inherits
-    ``t`` and becomes a source for the next pass; otherwise (a uniform block darker than the
-    threshold but not figure-dark: ground in shadow or under uneven light) it is background.
-    Blocks still undecided after ``fill_passes`` passes are background too. Background = 0:
-    no pixel is below it, nor below any blend of zeros.
+    ``(max - min) * 256 >= min_relative_contrast * max``) takes
+    ``min + ((max - min) * threshold_fraction >> 8)``. A low-contrast block is decided pass by
+    pass from the blocks around it that already hold a threshold (``t`` = floor mean of their
+    thresholds, ``d`` = of their dark levels): if it reaches ``t`` (``max >= t``: lighter, or a
+    sliver of an edge) or stays nearer their dark side than ``t`` (``2 max < d + t``: the inside
+    of a large figure) it inherits ``t`` and becomes a source for the next pass; otherwise (a
+    uniform block darker than the threshold but not figure-dark: ground in shadow or under
+    uneven light) it is background. Blocks still undecided after ``fill_passes`` passes are
+    background too. Background = 0: no pixel is below it, nor below any blend of zeros.
     """
     lo = block_min.astype(np.int32)
     hi = block_max.astype(np.int32)
     source = ((hi - lo >= params.min_contrast)
               & ((hi - lo) * 256 >= params.min_relative_contrast * hi))
-    thr = np.where(source, (lo + hi) >> 1, 0)
+    thr = np.where(source, lo + (((hi - lo) * params.threshold_fraction) >> 8), 0)
     dark = np.where(source, lo, 0)
     decided = source.copy()
     for _ in range(params.fill_passes):

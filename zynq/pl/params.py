@@ -32,12 +32,16 @@ class PipelineParams:
     light: the pad's black-on-white blocks reach about 0.9, ground texture about 0.4-0.5, so
     0.7 keeps texture out without losing a pad in shadow. ``fill_passes``: how many blocks away
     a low-contrast block may inherit a threshold (see ``zynq.pl.blocks.block_thresholds``);
-    beyond that it is background.
+    beyond that it is background. ``threshold_fraction``: a block's threshold is
+    ``min + ((max - min) * threshold_fraction >> 8)``; 96 (0.375) rather than the mid-range 128
+    keeps a white sheet in shadow (about 0.55 of the lit sheet) on the background side when a
+    shadow edge crosses the pad, and erodes figures evenly (centroids keep their place).
     """
 
     block_px: int = 40
     min_contrast: int = 32
     min_relative_contrast: int = 179
+    threshold_fraction: int = 96
     fill_passes: int = 3
 
     def __post_init__(self) -> None:
@@ -48,6 +52,9 @@ class PipelineParams:
         if not 0 <= self.min_relative_contrast <= 256:
             raise ValueError(
                 f"min_relative_contrast must be in 0..256, got {self.min_relative_contrast}")
+        if not 0 <= self.threshold_fraction <= 255:
+            raise ValueError(
+                f"threshold_fraction must be in 0..255, got {self.threshold_fraction}")
         if not 0 <= self.fill_passes <= 64:
             raise ValueError(f"fill_passes must be in 0..64, got {self.fill_passes}")
 

@@ -2,9 +2,9 @@
 
 All figures come from one run on the same rendered 1280x720 BGR frames (the simulator's world
 with texture, shadows, distractors and noise); ArUco runs on one of those frames with a 4x4
-ArUco marker pasted where the pad is. Wall-clock figures depend on the machine's load: the JSON carries
-the 1-minute load average seen at the start, and for single-threaded runs also frames per
-CPU-second of this process (``*_cpu_fps``), which other processes hardly disturb.
+ArUco marker pasted in the middle. Wall-clock figures depend on the machine's load: the JSON
+carries the 1-minute load average seen at the start, and for single-threaded runs also frames
+per CPU-second of this process (``*_cpu_fps``), which other processes disturb much less.
 """
 
 from __future__ import annotations
