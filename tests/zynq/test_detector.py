@@ -129,3 +129,21 @@ def test_fast_and_reference_give_the_same_binary_objects_and_pad(in_view) -> Non
         assert np.array_equal(a.pl.binary, b.pl.binary)
         assert np.array_equal(a.pl.table, b.pl.table)
         assert a.measurement == b.measurement
+
+
+def test_strong_lighting_gradient_vignetting_and_noise() -> None:
+    world = World(WorldParams(lighting_gradient=0.9, vignetting=0.5, noise_std=6.0), seed=21)
+    camera, detector = Camera(CameraParams(), world), MarkerDetector()
+    rng = np.random.default_rng(3)
+    checked = 0
+    for altitude in np.linspace(2.5, 12.0, 10):
+        pose = random_pose(rng, float(altitude))
+        truth = camera.ground_truth(pose)
+        if truth is None or not truth.fully_in_view or ring_margin_px(camera, pose) < 3.0:
+            continue
+        found = detector.measure(camera.render(pose), *expected_sizes_px(float(altitude)))
+        assert found is not None
+        assert math.hypot(found.x_px - truth.x_px, found.y_px - truth.y_px) <= 2.0
+        assert heading_error_deg(found.theta_rad, truth.theta_rad) <= 1.0
+        checked += 1
+    assert checked >= 5
