@@ -6,7 +6,8 @@ controller's :class:`~sitl.vehicle.control.Setpoint`, or None for motors off.
 
 Behaviours shared by both personalities: HOLD (brake, then hold the position where the vehicle
 stopped), TAKEOFF (climb straight up at MPC_TKO_SPEED), LAND (brake, hold x/y, descend at the
-land speed), TRACK (follow offboard / GUIDED targets), IDLE (disarmed).
+land speed), TRACK (follow offboard / GUIDED targets), IDLE (disarmed). All but TRACK are
+acceleration-limited (MPC_ACC_HOR, MPC_ACC_UP_MAX, MPC_ACC_DOWN_MAX).
 
 Timing of PX4's offboard loss, measured from the last setpoint: after COM_OF_LOSS_T (1 s) the
 vehicle brakes and holds (HEARTBEAT still OFFBOARD; a returning stream resumes tracking); after
@@ -220,11 +221,11 @@ class Commander:
         if b is Behaviour.LAND:
             down = self._land_speed(-pos[2])
             if hold is None:
-                return Setpoint(vel=(0.0, 0.0, down))
-            return Setpoint(pos=(hold[0], hold[1], None), vel=(None, None, down))
+                return self._auto(vel=(0.0, 0.0, down))
+            return self._auto(pos=(hold[0], hold[1], None), vel=(None, None, down))
         if hold is None:
-            return Setpoint(vel=(0.0, 0.0, 0.0))
-        return Setpoint(pos=(hold[0], hold[1], hold[2]))
+            return self._auto(vel=(0.0, 0.0, 0.0))
+        return self._auto(pos=(hold[0], hold[1], hold[2]))
 
     # ------------------------------------------------------------------ internals
     def _enter_mode_behaviour(self) -> None:
@@ -248,9 +249,15 @@ class Commander:
             self._start_hold(Behaviour.HOLD)
             self._hold = [self._takeoff_xy[0], self._takeoff_xy[1], self._takeoff_down_m]
             logger.info("takeoff complete at %.2f m: %s", -self._takeoff_down_m, self.mode)
-        return Setpoint(pos=(self._takeoff_xy[0], self._takeoff_xy[1], self._takeoff_down_m),
-                        yaw=self._takeoff_yaw, up_max=self.params.takeoff_speed_mps,
-                        yaw_slew_rad_s=self.params.yaw_rate_auto_max_rad_s)
+        return self._auto(pos=(self._takeoff_xy[0], self._takeoff_xy[1], self._takeoff_down_m),
+                          yaw=self._takeoff_yaw, up_max=self.params.takeoff_speed_mps,
+                          yaw_slew_rad_s=self.params.yaw_rate_auto_max_rad_s)
+
+    def _auto(self, **fields) -> Setpoint:
+        """A setpoint of an auto behaviour: acceleration-limited, unlike offboard's."""
+        par = self.params
+        return Setpoint(acc_hor_max=par.acc_hor_max_mps2, acc_up_max=par.acc_up_max_mps2,
+                        acc_down_max=par.acc_down_max_mps2, **fields)
 
     def _land_speed(self, altitude_m: float) -> float:
         par = self.params

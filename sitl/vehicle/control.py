@@ -4,7 +4,7 @@ Per axis, a setpoint gives a position (with optional velocity feed-forward) or a
 axis with neither holds zero velocity. Velocity limits (MPC_XY_VEL_MAX, MPC_Z_VEL_MAX_UP/DN or a
 mode's own, e.g. MPC_TKO_SPEED) clamp the position loop's output and velocity setpoints alike;
 the tilt limit (MPC_TILTMAX_AIR) bounds the thrust vector as PX4 does, keeping vertical thrust
-first. The attitude error is the geometric SO(3) error; yaw comes from an absolute yaw (slewed
+first. Auto modes also limit the velocity setpoint's rate of change (acceleration limits). The attitude error is the geometric SO(3) error; yaw comes from an absolute yaw (slewed
 at ``yaw_slew_rad_s``) or a yaw rate that is integrated into the yaw setpoint, as PX4 does.
 """
 
@@ -29,6 +29,11 @@ class Setpoint:
     up_max: float = math.inf
     down_max: float = math.inf
     yaw_slew_rad_s: float = math.inf
+    # Auto modes ramp the velocity setpoint (PX4: MPC_ACC_HOR, MPC_ACC_UP_MAX, MPC_ACC_DOWN_MAX);
+    # offboard setpoints pass unsmoothed, as in PX4.
+    acc_hor_max: float = math.inf
+    acc_up_max: float = math.inf
+    acc_down_max: float = math.inf
 
 
 class Controller:
@@ -43,9 +48,25 @@ class Controller:
         self._tan_tilt = math.tan(params.tilt_max_rad)
 
     def reset(self, yaw_rad: float) -> None:
+        """Forget integrators; the velocity setpoint starts from rest."""
         self.yaw_sp = yaw_rad
         self._int = [0.0, 0.0, 0.0]
         self.vel_sp = [0.0, 0.0, 0.0]
+        self.climb_intent_mps = 0.0
+
+    def _ramp(self, vsp: list[float], sp: Setpoint, dt: float) -> None:
+        """Limit how fast the velocity setpoint may change (in place)."""
+        prev = self.vel_sp
+        dx, dy = vsp[0] - prev[0], vsp[1] - prev[1]
+        step = sp.acc_hor_max * dt
+        h = math.hypot(dx, dy)
+        if h > step:
+            vsp[0] = prev[0] + dx * step / h
+            vsp[1] = prev[1] + dy * step / h
+        dz = vsp[2] - prev[2]
+        up, down = sp.acc_up_max * dt, sp.acc_down_max * dt
+        # Speeding up towards the ground or braking a climb is a downward acceleration.
+        vsp[2] = prev[2] + (-up if dz < -up else down if dz > down else dz)
 
     def update(self, dt: float, sp: Setpoint, pos: list[float], vel: list[float],
                q: list[float], w: list[float]) -> tuple[float, float, float, float]:
@@ -69,6 +90,9 @@ class Controller:
         up = min(par.z_vel_max_up_mps, sp.up_max)
         down = min(par.z_vel_max_down_mps, sp.down_max)
         vsp[2] = -up if vsp[2] < -up else down if vsp[2] > down else vsp[2]
+        self.climb_intent_mps = -vsp[2]  # before ramping: what the mode asks for
+        if sp.acc_hor_max < math.inf or sp.acc_up_max < math.inf or sp.acc_down_max < math.inf:
+            self._ramp(vsp, sp, dt)
         self.vel_sp = vsp
 
         # --- velocity -> acceleration (PI) -> specific-force vector ---

@@ -56,6 +56,9 @@ class VehicleParams:
     z_vel_max_up_mps: float = 3.0          # MPC_Z_VEL_MAX_UP
     z_vel_max_down_mps: float = 1.5        # MPC_Z_VEL_MAX_DN
     tilt_max_rad: float = math.radians(45.0)  # MPC_TILTMAX_AIR
+    acc_hor_max_mps2: float = 3.0          # MPC_ACC_HOR (auto modes)
+    acc_up_max_mps2: float = 4.0           # MPC_ACC_UP_MAX
+    acc_down_max_mps2: float = 3.0         # MPC_ACC_DOWN_MAX
     thrust_min_fraction: float = 0.12      # MPC_THR_MIN
     takeoff_speed_mps: float = 1.5         # MPC_TKO_SPEED
     takeoff_altitude_m: float = 2.5        # MIS_TAKEOFF_ALT

@@ -304,7 +304,7 @@ class SimulatedVehicle:
             self._controller.reset(yaw)
         else:
             thrust, tx, ty, tz = self._controller.update(h, sp, est_pos, est_vel, q, body.w)
-            if self.commander.landed and self._controller.vel_sp[2] > -_CLIMB_INTENT_MPS:
+            if self.commander.landed and self._controller.climb_intent_mps < _CLIMB_INTENT_MPS:
                 idle = _IDLE_FRACTION * par.max_motor_thrust_n
                 cmds = [idle, idle, idle, idle]
                 self._controller.reset(yaw)

@@ -131,3 +131,23 @@ def test_reset_puts_the_vehicle_back_on_the_ground_disarmed_at_the_new_home():
     assert v.estimated_position_ned == [3.0, -2.0, 0.0]  # local frame = world frame (pad)
     assert v.home == Pose(3.0, -2.0, 0.0, 0.0, 0.0, 1.0)
     assert v.commander.arm(v.time_s).value == "accepted"  # pre-arm checks passed long ago
+
+
+def test_offboard_velocity_steps_are_unsmoothed_but_hold_brakes_at_mpc_acc_hor():
+    v = hovering()
+    par = v.params
+    speeds = []
+    fly_velocity(v, 1.0, (8.0, 0.0, 0.0), on_tick=lambda s: speeds.append(s.velocity_ned[0]))
+    assert speeds[-1] > 1.5 * par.acc_hor_max_mps2  # offboard: no acceleration ramp, as PX4
+    fly_velocity(v, 4.0, (8.0, 0.0, 0.0))
+    assert v.commander.set_mode(v.time_s, "AUTO.LOITER").value == "accepted"
+    speeds, tilts = [], []
+    for _ in range(20):
+        v.advance(0.1)
+        speeds.append(v.velocity_ned[0])
+        tilts.append(abs(v.pose.pitch_rad))
+    decel = speeds[9] - speeds[19]  # the second second: the loop follows the ramp by then
+    assert abs(decel - par.acc_hor_max_mps2) < 0.5
+    assert max(tilts) < math.radians(25)
+    v.advance(5.0)
+    assert math.hypot(*v.velocity_ned[:2]) < 0.2
