@@ -1,10 +1,11 @@
 """Render throughput of the downward camera at 1280x720, single-threaded.
 
-Flies a landing-like trajectory (a spiral descent from 12 m to 1 m with yaw, roll and pitch
-wobbling up to 15 degrees) twice: the first pass bakes the ground maps it needs (reported
-separately, it happens once per world), the second is timed. Prints frames per second for the
-grey path (what the DUT's pipeline consumes) and the BGR path, for the default (cluttered, noisy)
-world and the clean one, plus a bare 2048x2048-source warpPerspective for scale.
+Three workloads, each for the grey path (what the DUT's pipeline consumes) and the BGR path:
+- hover: steady state, one pose jittering by centimetres (the per-frame cost alone);
+- landing: a 30 fps landing from 10 m (converging from an offset, yawing, tilting up to 8
+  degrees at 0.5 Hz, descending to 1 m), ground maps baked on the way included;
+- stress: a fast spiral with 15-degree tilt swings at ~1.4 Hz, which keeps re-baking maps.
+Plus a bare 2048x2048-source warpPerspective for scale.
 
     python benchmarks/bench_render.py [--frames N] [--threads T]
 
@@ -26,15 +27,34 @@ from sitl.pose import Pose
 from sitl.world import World, WorldParams
 
 
-def trajectory(frames: int) -> list[Pose]:
+def landing(frames: int) -> list[Pose]:
+    poses = []
+    for i in range(frames):
+        t = i / 30.0
+        s = i / max(frames - 1, 1)
+        converge = math.exp(-4.0 * s)
+        wobble = 2 * math.pi * 0.5 * t
+        poses.append(Pose.from_cli(2.5 * converge, -4.0 * converge, 10.0 - 9.0 * s, 40 + 90 * s,
+                                   8.0 * math.sin(wobble), 8.0 * math.cos(1.3 * wobble)))
+    return poses
+
+
+def stress(frames: int) -> list[Pose]:
     poses = []
     for i in range(frames):
         s = i / max(frames - 1, 1)
         alt = 12.0 - 11.0 * s
         angle = 6.0 * math.pi * s
         poses.append(Pose.from_cli(0.3 * alt * math.cos(angle), 0.3 * alt * math.sin(angle), alt,
-                                   360.0 * s, 15.0 * math.sin(9 * angle), 15.0 * math.cos(7 * angle)))
+                                   360.0 * s, 15.0 * math.sin(9 * angle),
+                                   15.0 * math.cos(7 * angle)))
     return poses
+
+
+def hover(frames: int) -> list[Pose]:
+    rng = np.random.default_rng(0)
+    return [Pose.from_cli(*(rng.normal(0.0, 0.01, 2)), 6.0, 30.0 + rng.normal(0.0, 0.2),
+                          rng.normal(0.0, 0.2), rng.normal(0.0, 0.2)) for _ in range(frames)]
 
 
 def time_frames(render, poses: list[Pose]) -> float:
@@ -66,22 +86,23 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="OpenCV threads (1 = single)")
     args = parser.parse_args()
     cv2.setNumThreads(args.threads)
-    poses = trajectory(args.frames)
-    print(f"render benchmark: 1280x720, {args.frames} frames, OpenCV {cv2.__version__}, "
+    print(f"render benchmark: 1280x720, {args.frames} frames per run, OpenCV {cv2.__version__}, "
           f"{args.threads} thread(s), load average {os.getloadavg()[0]:.2f} "
           f"on {os.cpu_count()} cores")
     g_ms, c_ms = bare_warp_ms()
     print(f"  bare warpPerspective 2048^2 source -> 1280x720: grey {g_ms:.2f} ms, "
           f"BGR {c_ms:.2f} ms")
-    for name, params in (("default", WorldParams()), ("clean", WorldParams.clean())):
-        camera = Camera(CameraParams(), World(params, seed=1))
-        bake = time_frames(camera.render_gray, poses)
-        maps = len(camera.world._maps)
-        for path, render in (("grey", camera.render_gray), ("BGR", camera.render)):
-            elapsed = time_frames(render, poses)
-            print(f"  {name:7s} world {path:4s}: {args.frames / elapsed:7.1f} frames/s "
-                  f"({elapsed / args.frames * 1e3:.2f} ms/frame)")
-        print(f"  {name:7s} world: first pass incl. baking {maps} cached maps {bake:.2f} s")
+    for world_name, params in (("default", WorldParams()), ("clean", WorldParams.clean())):
+        for run_name, make in (("hover", hover), ("landing", landing), ("stress", stress)):
+            poses = make(args.frames)
+            for path in ("grey", "BGR"):
+                camera = Camera(CameraParams(), World(params, seed=1))
+                render = camera.render_gray if path == "grey" else camera.render
+                if run_name == "hover":
+                    render(poses[0])  # bake the one map outside the timing
+                elapsed = time_frames(render, poses)
+                print(f"  {world_name:7s} {run_name:7s} {path:4s}: {args.frames / elapsed:7.1f} "
+                      f"frames/s ({elapsed / args.frames * 1e3:6.2f} ms/frame)")
 
 
 if __name__ == "__main__":

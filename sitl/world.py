@@ -37,7 +37,7 @@ SKY_BGR = (236, 214, 196)
 HAZE_BGR = (150, 160, 158)
 # Far cut for the ground: rays meeting it beyond this many altitudes count as horizon haze/sky.
 FAR_ALTITUDES = 400.0
-MAX_CACHED_MAPS = 6
+MAX_CACHED_MAPS = 8
 COARSE = 16  # the smooth fields' grid is this many texels per cell
 FINE_TILE_CUTOFF = 64  # octaves finer than this many texels come from the periodic tile
 DETAIL_TOP_M = 1.024  # the coarsest octave of brightness detail
@@ -157,6 +157,14 @@ class _GroundMap:
                                     [self.res_m, 0.0, self.east0_m], [0.0, 0.0, 1.0]])
         return image_from_ground_h @ ground_from_map
 
+    def holds(self, lo_ne: np.ndarray, hi_ne: np.ndarray) -> bool:
+        """Whether the box [lo, hi] (north, east) lies inside, a texel from the edges."""
+        size = self.bgr.shape[0]
+        north_lo = self.north0_m - (size - 2) * self.res_m
+        east_hi = self.east0_m + (size - 2) * self.res_m
+        return bool(lo_ne[0] >= north_lo and hi_ne[0] <= self.north0_m - self.res_m
+                    and lo_ne[1] >= self.east0_m + self.res_m and hi_ne[1] <= east_hi)
+
 
 class World:
     """The ground, the pad, the clutter, and the sensor's degradations, from one seed."""
@@ -253,12 +261,18 @@ class World:
         p = self.params
         level = int(np.clip(round(math.log2(max(gsd, 1e-9) / p.finest_m_px)), 0, p.levels - 1))
         while True:
+            # A baked map of this level that holds the view serves it (no re-centring while
+            # the view wanders inside one); otherwise bake one centred on the view.
+            for key, cached in reversed(self._maps.items()):
+                if key[0] == level and cached.holds(lo, hi):
+                    self._maps.move_to_end(key)
+                    return cached
             res = p.finest_m_px * 2.0 ** level
             half = p.map_px / 2.0 * res
             step = p.map_px * res / 8.0
             centre = np.round((lo + hi) / 2.0 / step)
             c_ne = centre * step
-            fits = np.all(lo >= c_ne - half + res) and np.all(hi <= c_ne + half - res)
+            fits = np.all(lo >= c_ne - half + 2 * res) and np.all(hi <= c_ne + half - 2 * res)
             if fits or level == p.levels - 1:
                 return self._ground_map(level, int(centre[0]), int(centre[1]))
             level += 1

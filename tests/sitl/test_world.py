@@ -37,11 +37,16 @@ def test_same_seed_replays_frame_for_frame_and_another_seed_differs() -> None:
 
 
 def test_a_frame_does_not_depend_on_which_maps_were_baked_before() -> None:
+    # Maps are drawn from world-anchored functions, so a pose rendered from another cached map
+    # of the same level differs only by the warp's sub-pixel rounding (1 grey level, rarely).
     params = WorldParams.clean()
-    after_others = frames(params, 1, [Pose.from_cli(3, 3, 11, 0), Pose.from_cli(0, 0, 2.5, 10),
-                                      POSE])[-1]
-    alone = frames(params, 1, [POSE])[0]
-    assert np.array_equal(after_others, alone)
+    poses = [Pose.from_cli(3 - 0.4 * i, 0.3 * i, 9 - 0.6 * i, 10 * i, 5.0, -4.0)
+             for i in range(8)]
+    forward = frames(params, 1, poses)
+    backward = frames(params, 1, poses[::-1])[::-1]
+    for a, b in zip(forward, backward):
+        diff = np.abs(a.astype(int) - b)
+        assert diff.max() <= 1 and (diff > 0).mean() < 1e-3
 
 
 def test_ground_is_textured_not_flat() -> None:
