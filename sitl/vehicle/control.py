@@ -4,8 +4,9 @@ Per axis, a setpoint gives a position (with optional velocity feed-forward) or a
 axis with neither holds zero velocity. Velocity limits (MPC_XY_VEL_MAX, MPC_Z_VEL_MAX_UP/DN or a
 mode's own, e.g. MPC_TKO_SPEED) clamp the position loop's output and velocity setpoints alike;
 the tilt limit (MPC_TILTMAX_AIR) bounds the thrust vector as PX4 does, keeping vertical thrust
-first. Auto modes also limit the velocity setpoint's rate of change (acceleration limits). The attitude error is the geometric SO(3) error; yaw comes from an absolute yaw (slewed
-at ``yaw_slew_rad_s``) or a yaw rate that is integrated into the yaw setpoint, as PX4 does.
+first. Auto modes also limit the velocity setpoint's rate of change (acceleration limits).
+The attitude error is the geometric SO(3) error; yaw comes from an absolute yaw (slewed at
+``yaw_slew_rad_s``) or a yaw rate that is integrated into the yaw setpoint, as PX4 does.
 """
 
 from __future__ import annotations
@@ -125,7 +126,8 @@ class Controller:
         if sp.yaw is not None:
             err = wrap_angle(sp.yaw - self.yaw_sp)
             step = sp.yaw_slew_rad_s * dt
-            self.yaw_sp = wrap_angle(self.yaw_sp + (err if abs(err) <= step else math.copysign(step, err)))
+            move = err if abs(err) <= step else math.copysign(step, err)
+            self.yaw_sp = wrap_angle(self.yaw_sp + move)
         elif sp.yaw_rate is not None:
             lim = par.yaw_rate_max_rad_s
             yaw_ff = -lim if sp.yaw_rate < -lim else lim if sp.yaw_rate > lim else sp.yaw_rate
@@ -142,9 +144,12 @@ class Controller:
         xx, xy, xz = yy * zz - yz * zy, yz * zx - yx * zz, yx * zy - yy * zx
 
         qw, qx, qy, qz = q
-        r00, r01, r02 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)
-        r10, r11, r12 = 2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)
-        r20, r21, r22 = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)
+        r00, r01, r02 = (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz),
+                         2 * (qx * qz + qw * qy))
+        r10, r11, r12 = (2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz),
+                         2 * (qy * qz - qw * qx))
+        r20, r21, r22 = (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx),
+                         1 - 2 * (qx * qx + qy * qy))
         # E = R_d^T R; columns of R_d are x_b, y_b, z_b. e_R = vee(E - E^T) / 2.
         e21 = zx * r01 + zy * r11 + zz * r21
         e12 = yx * r02 + yy * r12 + yz * r22

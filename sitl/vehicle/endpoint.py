@@ -2,13 +2,14 @@
 
 ``poll`` drains every datagram waiting on the link and acts on it; ``send_due`` sends the
 telemetry whose time has come in simulated time (``time_boot_ms`` is simulated time). Streams
-run at PX4 v1.16's rates on its offboard link unless overridden; the ArduPilot personality
-streams only HEARTBEAT until SET_MESSAGE_INTERVAL or REQUEST_DATA_STREAM asks. Malformed,
-unknown and unhandled messages are counted in ``stats`` and otherwise ignored.
+start at the rates of :mod:`sitl.vehicle.streams` (PX4 v1.16's offboard link by default; the
+ArduPilot personality streams only HEARTBEAT until SET_MESSAGE_INTERVAL or REQUEST_DATA_STREAM
+asks). Malformed, unknown and unhandled messages are counted in ``stats`` and otherwise ignored.
 
-The endpoint reads the vehicle through a small surface (``time_s``, ``commander``, ``params``,
-``personality``, ``rangefinder_params``, ``home``, ``estimated_position_ned``, ``estimated_velocity_ned``, ``attitude_quaternion``,
-``body_rates``, ``attitude_euler``, ``pose``, ``range_m``, ``on_ground``).
+The endpoint reads the vehicle through a small surface: ``time_s``, ``commander``, ``params``,
+``personality``, ``param_table``, ``rangefinder_params``, ``home``, ``estimated_position_ned``,
+``estimated_velocity_ned``, ``attitude_quaternion``, ``attitude_euler``, ``body_rates``,
+``range_m``, ``on_ground``, ``set_param``.
 """
 
 from __future__ import annotations
@@ -53,7 +54,8 @@ _RESULTS = {
 _FORCE_MAGIC = 21196
 _INT32_MAX = 2**31 - 1
 _SENSORS = (mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-            | mavlink2.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+            | mavlink2.MAV_SYS_STATUS_SENSOR_3D_MAG
+            | mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
             | mavlink2.MAV_SYS_STATUS_SENSOR_GPS | mavlink2.MAV_SYS_STATUS_SENSOR_LASER_POSITION
             | mavlink2.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
             | mavlink2.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
@@ -258,7 +260,8 @@ class MavlinkEndpoint:
         if not base_mode & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED or not math.isfinite(main):
             return Result.DENIED
         if self._px4:
-            custom = px4_custom_mode(_as_int(main) & 0xFF, int(sub) & 0xFF if math.isfinite(sub) else 0)
+            sub_mode = int(sub) & 0xFF if math.isfinite(sub) else 0
+            custom = px4_custom_mode(_as_int(main) & 0xFF, sub_mode)
         else:
             custom = _as_int(main)
         name = self._v.personality.mode_name(custom)
@@ -378,8 +381,8 @@ class MavlinkEndpoint:
 
     def _send_heartbeat(self) -> None:
         c = self._v.commander
-        base = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink2.MAV_MODE_FLAG_STABILIZE_ENABLED \
-            | mavlink2.MAV_MODE_FLAG_GUIDED_ENABLED
+        base = (mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                | mavlink2.MAV_MODE_FLAG_STABILIZE_ENABLED | mavlink2.MAV_MODE_FLAG_GUIDED_ENABLED)
         if c.armed:
             base |= mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
         if c.mode.startswith("AUTO") or c.mode == "LAND":

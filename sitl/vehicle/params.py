@@ -79,8 +79,8 @@ class VehicleParams:
     arm_ready_after_s: float = 4.0         # PX4 SITL: ready to arm ~4 s after boot
     offboard_stream_max_age_s: float = 0.5  # entering OFFBOARD needs setpoints at > 2 Hz
     offboard_loss_timeout_s: float = 1.0   # COM_OF_LOSS_T: loss detected, vehicle brakes and holds
-    offboard_loss_action_delay_s: float = 1.0  # then POSCTL hover (DESIGN: ~2 s after last setpoint)
-    offboard_loss_land_after_s: float = 5.0    # then, with no new command, AUTO.LAND (ours; inf = never)
+    offboard_loss_action_delay_s: float = 1.0  # then POSCTL hover (DESIGN: ~2 s after the last)
+    offboard_loss_land_after_s: float = 5.0    # then, no new command: AUTO.LAND (ours; inf: never)
     land_detect_time_s: float = 1.0        # ground contact this long with low thrust -> landed
     disarm_after_land_s: float = 2.0       # COM_DISARM_LAND
     disarm_preflight_s: float = 10.0       # COM_DISARM_PRFLT: armed but never took off

@@ -37,6 +37,7 @@ def torques(body: Multirotor, motors: list[float]) -> tuple[float, float, float,
     return sum(motors), tx, ty, tz
 
 
+@settings(deadline=None)  # a loaded shared machine must not fail a pure-math property
 @given(angles, st.floats(-1.5, 1.5), angles)
 def test_quaternion_round_trip_and_rotation_match_the_shared_pose_convention(roll, pitch, yaw):
     q = quaternion_from_euler(roll, pitch, yaw)
@@ -71,8 +72,9 @@ def test_drag_pulls_towards_the_wind_velocity():
     assert 3.9 < body.v[1] <= 4.0 and abs(body.v[0]) < 1e-9
 
 
-@settings(max_examples=200)
-@given(st.floats(0.3, 0.7), st.floats(-0.3, 0.3), st.floats(-0.3, 0.3), st.floats(-0.05, 0.05))
+@settings(max_examples=200, deadline=None)
+@given(st.floats(0.3, 0.7), st.floats(-0.3, 0.3), st.floats(-0.3, 0.3),
+       st.floats(-0.05, 0.05))
 def test_mixer_reproduces_thrust_and_torques_within_capacity(frac, tx, ty, tz):
     body = Multirotor(VehicleParams())
     thrust = frac * 4 * body.params.max_motor_thrust_n

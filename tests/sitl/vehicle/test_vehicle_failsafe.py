@@ -1,4 +1,4 @@
-"""Conformance (c) and PX4's offboard rules: stop the setpoints and the vehicle holds, then lands."""
+"""Conformance (c) and PX4's offboard rules: setpoints stop, the vehicle holds, then lands."""
 
 from __future__ import annotations
 

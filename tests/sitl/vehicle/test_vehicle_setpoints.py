@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sitl.vehicle.setpoints import (FRAME_BODY_NED, FRAME_BODY_OFFSET_NED, FRAME_LOCAL_NED,
@@ -29,6 +29,7 @@ def test_local_ned_position_is_absolute_and_velocity_world_aligned():
     assert t.vel == (1.0, 0.0, 0.5) and t.velocity_only
 
 
+@settings(deadline=None)
 @given(st.floats(-math.pi, math.pi), st.floats(-5, 5), st.floats(-5, 5), st.floats(-2, 2))
 def test_body_velocity_is_rotated_by_yaw_only(heading, fwd, right, down):
     for frame in (FRAME_BODY_NED, FRAME_BODY_OFFSET_NED):

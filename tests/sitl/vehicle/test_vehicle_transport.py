@@ -21,8 +21,8 @@ def test_urls_parse(url, expected):
     assert parse_link_url(url) == expected
 
 
-@pytest.mark.parametrize("url", ["tcp:127.0.0.1:5760", "tcpout:127.0.0.1:5760", "udpout:localhost:14540",
-                                 "udpout:127.0.0.1", "udpout:127.0.0.1:0",
+@pytest.mark.parametrize("url", ["tcp:127.0.0.1:5760", "tcpout:127.0.0.1:5760",
+                                 "udpout:localhost:14540", "udpout:127.0.0.1", "udpout:127.0.0.1:0",
                                  "udpin:127.0.0.1:70000", "serial:/dev/ttyUSB0"])
 def test_bad_urls_give_a_one_line_error(url):
     with pytest.raises(VehicleConfigError, match="MAVLink URL"):
