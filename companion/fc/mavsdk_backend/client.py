@@ -111,7 +111,6 @@ class MavsdkFlightController(FlightController):
         # The target streamed to the autopilot, shared with the loop thread's watchdog.
         self._target_lock = threading.Lock()
         self._target: Target | None = None
-        self._mavsdk_moving = False  # the setpoint MAVSDK re-sends by itself is not zero
         self._last_sent_s = -math.inf
         self._stale_reported = False
         self._pace_origin: tuple[float, float] | None = None  # (wall, clock) pacing reference
@@ -196,11 +195,9 @@ class MavsdkFlightController(FlightController):
 
     def _setpoint_coro(self, target: Target) -> Coroutine[Any, Any, Any]:
         if isinstance(target, VelocityTarget):
-            self._mavsdk_moving = target.moving
             return self._offboard.set_velocity_body(VelocityBodyYawspeed(
                 target.forward_m_s, target.right_m_s, target.down_m_s,
                 math.degrees(target.yaw_rate_rad_s)))
-        self._mavsdk_moving = False  # a position target holds a place, it never runs on
         return self._offboard.set_position_ned(PositionNedYaw(
             target.north_m, target.east_m, target.down_m, math.degrees(target.yaw_rad)))
 
@@ -237,14 +234,14 @@ class MavsdkFlightController(FlightController):
             self._send(now, wait=False)
 
     async def _watchdog(self) -> None:
-        """On the loop thread: zero MAVSDK's re-sent setpoint once nobody renews it."""
+        """On the loop thread: once nobody renews the velocity target, hand MAVSDK a zero (what
+        it re-sends by itself from then on), even while the caller's thread is stuck."""
         while True:
             await asyncio.sleep(_WATCHDOG_PERIOD_S)
             with self._target_lock:
                 target = self._target
-                if not (self._mavsdk_moving and isinstance(target, VelocityTarget)):
-                    continue
-                if self._effective(target, self.clock.now()) is not _ZERO:
+                if not (isinstance(target, VelocityTarget)
+                        and self.clock.now() - target.given_s > self._setpoint_timeout_s):
                     continue
                 coro = self._setpoint_coro(_ZERO)
             try:

@@ -61,6 +61,7 @@ class LoopThread:
             for task in tasks:
                 task.cancel()
             await asyncio.gather(*tasks, return_exceptions=True)
+            await asyncio.get_running_loop().shutdown_default_executor()  # MAVSDK's blocking calls
 
         try:
             self.run(cancel_all(), timeout_s)
