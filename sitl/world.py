@@ -37,6 +37,9 @@ SKY_BGR = (236, 214, 196)
 HAZE_BGR = (150, 160, 158)
 # Far cut for the ground: rays meeting it beyond this many altitudes count as horizon haze/sky.
 FAR_ALTITUDES = 400.0
+# The map must hold the ground within this many altitudes; farther ground near the horizon may
+# fall off it and read as haze rather than forcing a map too coarse for the near ground.
+NEAR_ALTITUDES = 30.0
 MAX_CACHED_MAPS = 8
 COARSE = 16  # the smooth fields' grid is this many texels per cell
 FINE_TILE_CUTOFF = 64  # octaves finer than this many texels come from the periodic tile
@@ -230,7 +233,9 @@ class World:
             frame = np.empty((h, w) if gray else (h, w, 3), np.uint8)
             frame[...] = _shade(SKY_BGR, gray)
             return self._sensor(frame, camera, gray)
-        ground_map = self._map_for_view(cam, h_ig, ground_poly)
+        near_poly = _clip_polygon(corners, ray, 1.0 / NEAR_ALTITUDES)
+        ground_map = self._map_for_view(cam, h_ig, near_poly if len(near_poly) >= 3
+                                        else ground_poly)
         frame = warp_ground_map(ground_map.gray if gray else ground_map.bgr,
                                 ground_map.image_from_map(h_ig), (w, h), _shade(HAZE_BGR, gray))
         sky_poly = _clip_polygon(corners, -ray, -s_far)
