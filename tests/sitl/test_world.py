@@ -149,6 +149,10 @@ def test_extreme_views_render() -> None:
     upside_down = Camera(CameraParams(), World(WorldParams.clean())).render(
         Pose.from_cli(0, 0, 5, 0, roll_deg=180))
     assert np.abs(upside_down.reshape(-1, 3).mean(axis=0) - [236, 214, 196]).max() < 8
+    # Rolled 60 degrees the horizon is in view; the near ground (right side) is still ground.
+    steep = camera.render_gray(Pose.from_cli(0, 0, 3, 20, roll_deg=60))
+    haze = round(0.114 * 150 + 0.587 * 160 + 0.299 * 158)
+    assert np.mean(np.abs(steep[:, 900:].astype(int) - haze) > 3) > 0.9
     on_ground = camera.render_gray(Pose(down_m=0.2))
     assert not on_ground.any()
 
