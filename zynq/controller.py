@@ -80,7 +80,7 @@ class ControllerConfig:
     # Descent profile.
     descent_min_m_s: float = 0.4    # speed at H_L (PX4 lands at 0.7 m/s after `l:`)
     descent_max_m_s: float = 1.5
-    land_altitude_m: float = 2.0    # H_L: below this the pad's parts start leaving the view
+    land_altitude_m: float = 2.5    # H_L: the pad stays in view with margin for tilt and drift
     # Clamps.
     max_xy_m_s: float = 2.0         # horizontal speed (norm)
     max_yaw_rate_deg_s: float = 60.0
@@ -329,7 +329,8 @@ class LandingController:
         self._error_rate = (0.0, 0.0)
         if self._lost_since is None:
             self._lost_since = t_s
-            logger.info("pad lost at t=%.2f s (stage %s): holding", t_s, self._stage)
+            logger.info("pad lost at t=%.2f s (stage %s, altitude %s): holding", t_s, self._stage,
+                        "unknown" if estimate is None else f"{estimate.altitude_m:.2f} m")
         vz = 0.0
         if t_s - self._lost_since >= cfg.lost_timeout_s:
             if self._stage == DESCEND:

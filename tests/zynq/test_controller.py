@@ -13,6 +13,8 @@ from zynq.measurement import PadMeasurement
 DT = 0.05
 # No rate limit, no integral: the P laws as they are.
 RAW = ControllerConfig(max_accel_m_s2=1e9, ki_ratio=0.0)
+HL = RAW.land_altitude_m
+ABOVE, BELOW = HL + 0.05, HL - 0.05
 
 
 def centred(altitude_m: float, cfg: ControllerConfig = RAW, x_px: float = 0.0,
@@ -174,11 +176,12 @@ def descending(cfg: ControllerConfig = RAW, altitude: float = 6.0) -> tuple[Land
 
 def test_descent_law_is_faster_high_up_and_gentle_at_h_l():
     speeds = {}
-    for h in (2.2, 3.0, 4.0, 9.0):
+    for h in (HL + 0.2, HL + 1.0, HL + 2.0, 9.0):
         ctrl, t = descending(altitude=h)
         speeds[h] = ctrl.update(centred(h), h, t).vz_m_s
-    assert speeds[2.2] == pytest.approx(RAW.k2_z * 0.2 + RAW.descent_min_m_s)
-    assert speeds[2.2] < speeds[3.0] < speeds[4.0] <= speeds[9.0] == RAW.descent_max_m_s
+    assert speeds[HL + 0.2] == pytest.approx(RAW.k2_z * 0.2 + RAW.descent_min_m_s)
+    assert speeds[HL + 0.2] < speeds[HL + 1.0] < speeds[HL + 2.0] <= speeds[9.0]
+    assert speeds[9.0] == RAW.descent_max_m_s
 
 
 def test_descent_slows_and_stops_as_the_error_grows_but_keeps_correcting():
@@ -203,49 +206,49 @@ def descend_to(ctrl: LandingController, t: float, start: float, end: float, **of
 
 def test_land_at_h_l_when_centred_and_latched_until_reset():
     ctrl, t = descending()
-    cmd, t = descend_to(ctrl, t, 6.0, 2.05)
+    cmd, t = descend_to(ctrl, t, 6.0, ABOVE)
     assert not cmd.land and cmd.vz_m_s > 0
-    cmd, t = descend_to(ctrl, t, 2.05, 1.95)
+    cmd, t = descend_to(ctrl, t, ABOVE, BELOW)
     assert not cmd.land                              # at rest for land_dwell_s first
-    cmd, t = run(ctrl, centred(1.95), 1.95, RAW.land_dwell_s + 0.6, t)
+    cmd, t = run(ctrl, centred(BELOW), BELOW, RAW.land_dwell_s + 0.6, t)
     assert cmd == ControlCommand(0.0, 0.0, 0.0, 0.0, True) and ctrl.stage == "landed"
     assert ctrl.altitude.altitude_m <= RAW.land_altitude_m
     assert ctrl.update(None, None, t + DT).land
     ctrl.reset()
-    assert ctrl.stage == "align" and not ctrl.update(centred(1.98), 1.98, t + 2 * DT).land
+    assert ctrl.stage == "align" and not ctrl.update(centred(BELOW), BELOW, t + 2 * DT).land
 
 
 def test_at_h_l_but_off_centre_hovers_and_corrects_instead_of_landing():
     ctrl, t = descending()
-    _, t = descend_to(ctrl, t, 6.0, 1.95, theta_rad=0.1)
-    window_px = RAW.land_window_m * RAW.focal_px / 1.95
-    cmd = ctrl.update(centred(1.95, x_px=2 * window_px), 1.95, t)
+    _, t = descend_to(ctrl, t, 6.0, BELOW, theta_rad=0.1)
+    window_px = RAW.land_window_m * RAW.focal_px / BELOW
+    cmd = ctrl.update(centred(BELOW, x_px=2 * window_px), BELOW, t)
     # Holds H_L: climbs back the few centimetres the descent overshot, corrects sideways.
     assert not cmd.land and -0.1 < cmd.vz_m_s < 0.0 and cmd.vy_m_s > 0
-    cmd = ctrl.update(centred(1.95, theta_rad=2 * RAW.land_window_rad), 1.95, t + DT)
+    cmd = ctrl.update(centred(BELOW, theta_rad=2 * RAW.land_window_rad), BELOW, t + DT)
     assert not cmd.land and cmd.yaw_rate_deg_s > 0
 
 
 def test_no_land_while_the_pad_still_moves_in_the_image():
     ctrl, t = descending()
-    _, t = descend_to(ctrl, t, 6.0, 2.05)
+    _, t = descend_to(ctrl, t, 6.0, ABOVE)
     # Drifting through the land window at 0.2 m/s: inside it, but not at rest.
     for i in range(10):
-        x_px = (-0.04 + 0.01 * i) * RAW.focal_px / 1.95
-        cmd = ctrl.update(centred(1.95, x_px=x_px), 1.95, t + i * DT)
+        x_px = (-0.04 + 0.01 * i) * RAW.focal_px / BELOW
+        cmd = ctrl.update(centred(BELOW, x_px=x_px), BELOW, t + i * DT)
         assert not cmd.land
-    cmd, _ = run(ctrl, centred(1.95), 1.95, 1.0, t + 10 * DT)
+    cmd, _ = run(ctrl, centred(BELOW), BELOW, 1.0, t + 10 * DT)
     assert cmd.land
 
 
 def test_the_land_window_widens_while_hovering_at_h_l():
     ctrl, t = descending()
-    _, t = descend_to(ctrl, t, 6.0, 1.95)
-    off = centred(1.95, x_px=0.08 * RAW.focal_px / 1.95)      # 8 cm off, held there by drift
-    cmd, t = run(ctrl, off, 1.95, 1.0, t)
+    _, t = descend_to(ctrl, t, 6.0, BELOW)
+    off = centred(BELOW, x_px=0.08 * RAW.focal_px / BELOW)      # 8 cm off, held there by drift
+    cmd, t = run(ctrl, off, BELOW, 1.0, t)
     assert not cmd.land
     # After (0.08 / 0.05 - 1) * relax_s the window has grown to 8 cm: land.
-    cmd, _ = run(ctrl, off, 1.95, 0.6 * RAW.land_window_relax_s + RAW.land_dwell_s, t)
+    cmd, _ = run(ctrl, off, BELOW, 0.6 * RAW.land_window_relax_s + RAW.land_dwell_s, t)
     assert cmd.land
 
 
@@ -261,9 +264,9 @@ def test_a_single_bad_altitude_reading_or_dropout_does_not_trip_h_l(bad):
 
 
 def test_a_long_altitude_dropout_holds_without_landing():
-    ctrl, t = descending(altitude=2.5)
-    _, t = descend_to(ctrl, t, 6.0, 2.5)
-    cmd, t = run(ctrl, centred(2.5), None, 3.0, t)
+    ctrl, t = descending(altitude=ABOVE)
+    _, t = descend_to(ctrl, t, 6.0, ABOVE)
+    cmd, t = run(ctrl, centred(ABOVE), None, 3.0, t)
     assert cmd.vz_m_s == 0.0 and cmd.vx_m_s == 0.0 and not cmd.land
     assert ctrl.altitude is None
 
