@@ -20,6 +20,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    "udpin:HOST:PORT (listen) or tcpin:HOST:PORT (serve one TCP client, as "
                    "ArduPilot SITL's tcp:5760; the clock waits for it) "
                    "(default udpout:127.0.0.1:14540)")
+    p.add_argument("--gcs", action="append", default=[], metavar="URL",
+                   help="also serve a ground station on URL, e.g. udpout:127.0.0.1:14550 for "
+                   "QGroundControl, as PX4's second link (repeatable)")
     p.add_argument("--seed", type=int, default=0, help="seed of wind gusts and estimator drift")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="stop after S wall-clock seconds (default: run until Ctrl-C)")
@@ -52,10 +55,12 @@ def _run(args: argparse.Namespace, stop) -> int:
     from sitl.vehicle import SimulatedVehicle
 
     with SimulatedVehicle(autopilot=args.autopilot, mavlink_url=args.mavlink,
-                          seed=args.seed) as vehicle:
+                          seed=args.seed, extra_mavlink_urls=args.gcs) as vehicle:
         host, port = vehicle.mavlink_local_address
+        gcs = "".join(f", ground station {url}" for url in args.gcs)
         print(f"hil-landing sitl: {args.autopilot} vehicle, MAVLink 2 {args.mavlink} "
-              f"(local {host}:{port}), speed x{args.speed_factor:g}; Ctrl-C to stop", flush=True)
+              f"(local {host}:{port}){gcs}, speed x{args.speed_factor:g}; Ctrl-C to stop",
+              flush=True)
         try:
             vehicle.run_realtime(args.speed_factor, stop)
         except KeyboardInterrupt:

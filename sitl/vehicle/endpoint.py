@@ -9,7 +9,7 @@ asks). Malformed, unknown and unhandled messages are counted in ``stats`` and ot
 The endpoint reads the vehicle through a small surface: ``time_s``, ``commander``, ``params``,
 ``personality``, ``param_table``, ``rangefinder_params``, ``home``, ``estimated_position_ned``,
 ``estimated_velocity_ned``, ``attitude_quaternion``, ``attitude_euler``, ``body_rates``,
-``range_m``, ``on_ground``, ``set_param``.
+``range_m``, ``on_ground``, ``set_param``, ``broadcast_heartbeat``.
 """
 
 from __future__ import annotations
@@ -134,6 +134,9 @@ class MavlinkEndpoint:
                 self._next_due[name] = max(due + interval, now - 1e-9)
                 self._send(name)
 
+    def send_heartbeat(self) -> None:
+        self._send("HEARTBEAT")
+
     def _send(self, name: str) -> None:
         if name == "LOCAL_POSITION_NED" and not self._v.commander.position_valid(self._v.time_s):
             return
@@ -215,7 +218,7 @@ class MavlinkEndpoint:
                                    msg.get_srcComponent())
         if command in (mavlink2.MAV_CMD_DO_SET_MODE, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM) \
                 and result is Result.ACCEPTED:
-            self._send("HEARTBEAT")  # as PX4 does: the new state is visible at once
+            self._v.broadcast_heartbeat()  # as PX4 does: the new state is visible at once
 
     def _execute(self, command: int, p: list[float]) -> Result:
         v, c, now = self._v, self._v.commander, self._v.time_s

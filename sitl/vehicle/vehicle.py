@@ -18,7 +18,8 @@ import logging
 import math
 import threading
 import time
-from collections.abc import Mapping
+from collections import Counter
+from collections.abc import Mapping, Sequence
 from types import TracebackType
 
 import numpy as np
@@ -52,11 +53,17 @@ class SimulatedVehicle:
                  mavlink_url: str | None = "udpout:127.0.0.1:14540", seed: int = 0,
                  home: Pose | None = None,
                  stream_rates_hz: Mapping[str, float] | None = None,
-                 rangefinder: RangefinderParams | None = None) -> None:
+                 rangefinder: RangefinderParams | None = None,
+                 extra_mavlink_urls: Sequence[str] = ()) -> None:
         self.params = params or VehicleParams()
         self.rangefinder_params = rangefinder or PX4_SIH_RANGEFINDER
         self.personality = personality_named(autopilot)
-        self._link_address = parse_link_url(mavlink_url) if mavlink_url is not None else None
+        # The first link is the companion's (its TCP client starts the real-time clock); more
+        # links, as PX4's ground-station link on 14550, carry the same telemetry and commands.
+        urls = ([mavlink_url] if mavlink_url is not None else []) + list(extra_mavlink_urls)
+        if mavlink_url is None and urls:
+            raise VehicleConfigError("extra_mavlink_urls need a mavlink_url")
+        self._link_addresses = [parse_link_url(url) for url in urls]
         self._stream_rates = stream_rates(self.personality.name, stream_rates_hz)
         self._seed = int(seed)
         self._h = 1.0 / self.params.physics_rate_hz
@@ -67,8 +74,8 @@ class SimulatedVehicle:
         self.commander = Commander(self.params, self.personality)
         self.param_table = ParamTable(PX4_PARAMS if self.personality.name == "px4"
                                       else ARDUPILOT_PARAMS)
-        self._endpoint = None
-        self._link: UdpLink | TcpServerLink | None = None
+        self._endpoints: list = []
+        self._links: list[UdpLink | TcpServerLink] = []
         self._trial = 0
         self._steps = 0
         self._requested_s = 0.0
@@ -76,21 +83,27 @@ class SimulatedVehicle:
 
     # ------------------------------------------------------------------ lifecycle
     def open(self) -> "SimulatedVehicle":
-        """Open the MAVLink link (if any). Idempotent."""
-        if self._link_address is not None and self._endpoint is None:
+        """Open the MAVLink links (if any). Idempotent."""
+        if self._link_addresses and not self._endpoints:
             from sitl.vehicle.endpoint import MavlinkEndpoint  # pymavlink only when used
 
-            self._link = open_link(self._link_address)
-            self._endpoint = MavlinkEndpoint(self, self._link, self._stream_rates)
-            logger.info("MAVLink %s (local %s:%d), autopilot %s", self._link_address,
-                        *self._link.local_address, self.personality.name)
+            try:
+                for address in self._link_addresses:
+                    link = open_link(address)
+                    self._links.append(link)
+                    self._endpoints.append(MavlinkEndpoint(self, link, self._stream_rates))
+                    logger.info("MAVLink %s (local %s:%d), autopilot %s", address,
+                                *link.local_address, self.personality.name)
+            except OSError:
+                self.close()
+                raise
         return self
 
     def close(self) -> None:
-        if self._link is not None:
-            self._link.close()
-        self._link = None
-        self._endpoint = None
+        for link in self._links:
+            link.close()
+        self._links = []
+        self._endpoints = []
 
     def __enter__(self) -> "SimulatedVehicle":
         return self.open()
@@ -194,17 +207,21 @@ class SimulatedVehicle:
 
     @property
     def mavlink_stats(self) -> dict[str, int]:
-        """Inbound/outbound message counters (malformed, unknown, ignored, ...)."""
-        return dict(self._endpoint.stats) if self._endpoint is not None else {}
+        """Inbound/outbound message counters over all links (malformed, unknown, ignored, ...)."""
+        total: Counter[str] = Counter()
+        for endpoint in self._endpoints:
+            total.update(endpoint.stats)
+        return dict(total)
 
     @property
     def mavlink_connected(self) -> bool:
-        """True when a client can hear the vehicle (always for UDP; a TCP client connected)."""
-        return self._link is not None and self._link.connected
+        """True when the first link's client can hear the vehicle (UDP: always; TCP: connected)."""
+        return bool(self._links) and self._links[0].connected
 
     @property
     def mavlink_local_address(self) -> tuple[str, int] | None:
-        return self._link.local_address if self._link is not None else None
+        """The first link's local (host, port)."""
+        return self._links[0].local_address if self._links else None
 
     def get_param(self, name: str) -> float:
         """An autopilot parameter by its PX4 (or ArduPilot) name, in the autopilot's unit."""
@@ -226,6 +243,11 @@ class SimulatedVehicle:
         self._controller.configure(self.params)
         return found[1].read(self.params)
 
+    def broadcast_heartbeat(self) -> None:
+        """HEARTBEAT on every link now (after an arm or mode change, as PX4 does)."""
+        for endpoint in self._endpoints:
+            endpoint.send_heartbeat()
+
     def range_m(self) -> float | None:
         """The downward rangefinder's latest reading (metres; None when invalid), 10 Hz."""
         return self._range
@@ -235,10 +257,10 @@ class SimulatedVehicle:
         """Let ``dt_s`` of simulated time pass: inbound MAVLink, physics, due telemetry."""
         if not (math.isfinite(dt_s) and dt_s >= 0):
             raise ValueError(f"dt_s must be finite and >= 0, got {dt_s}")
-        if self._link_address is not None and self._endpoint is None:
+        if self._link_addresses and not self._endpoints:
             raise VehicleStateError("open() the vehicle before advancing it (its MAVLink link)")
-        endpoint = self._endpoint
-        if endpoint is not None:
+        endpoints = self._endpoints
+        for endpoint in endpoints:
             endpoint.poll()
             if self._steps == 0:
                 endpoint.send_due()  # boot telemetry at t = 0
@@ -246,7 +268,7 @@ class SimulatedVehicle:
         target_steps = int(self._requested_s / self._h + 1e-6)
         while self._steps < target_steps:
             self._step()
-            if endpoint is not None:
+            for endpoint in endpoints:
                 endpoint.send_due()
 
     def run_realtime(self, speed_factor: float = 1.0,
@@ -264,7 +286,7 @@ class SimulatedVehicle:
         wall0, sim0 = time.monotonic(), self._requested_s
         next_warning = 0.0
         while not stop_event.is_set():
-            if self._link is not None and not self.mavlink_connected:
+            if self._links and not self.mavlink_connected:
                 # As ArduPilot SITL on TCP: the clock stands still until a client connects.
                 wall0, sim0 = time.monotonic(), self._requested_s
                 stop_event.wait(0.01)

@@ -33,11 +33,11 @@ class LockstepClient:
         got = []
         for _ in range(max(1, round(seconds / tick_s))):
             self.vehicle.advance(tick_s)
-            got.extend(self._drain())
+            got.extend(self.drain())
         self.received.extend(got)
         return got
 
-    def _drain(self) -> list:
+    def drain(self) -> list:
         out = []
         while (msg := self.mav.recv_msg()) is not None:
             if msg.get_type() != "BAD_DATA":

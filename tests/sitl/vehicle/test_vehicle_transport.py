@@ -106,3 +106,38 @@ def test_tcpin_serves_a_pymavlink_tcp_client_like_ardupilot_sitl():
         for _ in range(5):
             v.advance(0.01)  # the client went away: the vehicle carries on
         assert not v.mavlink_connected
+
+
+def test_a_second_link_serves_a_ground_station_alongside_the_companion():
+    from pymavlink import mavutil
+
+    from conftest import LockstepClient
+
+    M = mavutil.mavlink
+    ports = free_udp_port(), free_udp_port()
+    clients = [mavutil.mavlink_connection(f"udpin:127.0.0.1:{p}", source_system=s)
+               for p, s in zip(ports, (255, 254))]
+    vehicle = SimulatedVehicle(mavlink_url=f"udpout:127.0.0.1:{ports[0]}",
+                               extra_mavlink_urls=[f"udpout:127.0.0.1:{ports[1]}"])
+    with vehicle:
+        companion, gcs = (LockstepClient(vehicle, c) for c in clients)
+        heard = []
+        for _ in range(40):
+            companion.run(0.1)
+            heard += gcs.drain()
+        # The ground station hears everything too.
+        assert sum(1 for m in heard if m.get_type() == "HEARTBEAT") >= 4
+        assert sum(1 for m in heard if m.get_type() == "ATTITUDE") >= 390
+        gcs.drain()
+        assert companion.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+        beat = [m for m in gcs.drain() if m.get_type() == "HEARTBEAT"
+                and m.get_srcComponent() == 1][-1]
+        assert beat.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+        assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == M.MAV_RESULT_ACCEPTED
+        assert not vehicle.armed
+        acks = [m for m in companion.drain() if m.get_type() == "COMMAND_ACK"]
+        assert not acks  # each link gets the ACKs of its own commands
+    for c in clients:
+        c.close()
+    with pytest.raises(ValueError, match="need a mavlink_url"):
+        SimulatedVehicle(mavlink_url=None, extra_mavlink_urls=["udpout:127.0.0.1:14550"])
