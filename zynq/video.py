@@ -413,7 +413,13 @@ class CaptureFrameSource:
     def open(self) -> None:
         import cv2
 
-        capture = cv2.VideoCapture(self.target)
+        # OpenCV logs its own lines on a failed open; the error below says it in one.
+        level = cv2.utils.logging.getLogLevel()
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+        try:
+            capture = cv2.VideoCapture(self.target)
+        finally:
+            cv2.utils.logging.setLogLevel(level)
         if not capture.isOpened():
             raise VideoError(f"cannot open video source {self.target!r}")
         self._thread = threading.Thread(target=self._run, args=(capture,),

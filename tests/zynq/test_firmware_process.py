@@ -163,6 +163,18 @@ def test_missing_port_is_one_line_and_exit_2(tmp_path: Path) -> None:
     assert len(lines) == 1 and "cannot open serial port" in lines[0], result.stderr
 
 
+@pytest.mark.parametrize("video, message", [("/dev/video97", "cannot open video source"),
+                                            ("nowhere.mp4", "neither unix")])
+def test_unusable_video_source_is_one_line_and_exit_2(video: str, message: str) -> None:
+    with PtyPair() as pty:
+        result = subprocess.run(
+            [sys.executable, "-m", "companion.cli", "dut", "--serial", pty.dut_path,
+             "--video", video], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], result.stderr
+
+
 def test_twin_without_video_still_answers_triggers(tmp_path: Path) -> None:
     with PtyPair() as pty:
         process = subprocess.Popen([sys.executable, "-m", "companion.cli", "dut",
