@@ -15,7 +15,7 @@ source; :class:`UnixFrameSender` connects). For real-time demos :class:`CaptureF
 video file or a camera through OpenCV. :func:`open_frame_source` builds a source from an address:
 ``unix:///path/to.sock``, a camera index (``0``) or device (``/dev/video0``), or a video file.
 
-Wire format on the socket, per frame: a 27-byte little-endian header
+Wire format on the socket, per frame: a 25-byte little-endian header
 ``magic b"HLVF", frame_id u64, t_s f64, height u16, width u16, channels u8`` (channels 1 = grey,
 3 = BGR), then ``height * width * channels`` bytes of the image in row-major order.
 """

@@ -203,3 +203,13 @@ def test_open_frame_source_rejects_unknown_addresses(tmp_path: Path) -> None:
         open_frame_source(str(tmp_path / "missing.mp4"))
     with pytest.raises(ValueError, match="unix"):
         open_frame_source("unix://")
+
+
+def test_wire_header_is_as_documented() -> None:
+    """25 bytes: magic, frame id u64, t_s f64, height u16, width u16, channels u8 (little-endian)."""
+    import struct
+
+    data = encode_frame(VideoFrame(258, 1.5, np.zeros((3, 2, 3), dtype=np.uint8)))
+    assert len(data) == 25 + 18
+    assert data[:25] == b"HLVF" + struct.pack("<Q", 258) + struct.pack("<d", 1.5) \
+        + bytes([3, 0, 2, 0, 3])
