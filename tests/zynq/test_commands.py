@@ -11,8 +11,9 @@ import cv2
 import numpy as np
 import pytest
 
+from zynq_frames import RING, SQUARE, draw_pad
+
 from companion.cli import main
-from tests.zynq.test_ps_classify import RING, SQUARE, draw_pad
 from zynq.commands import add_bench_target, register
 from zynq.pl import ReferencePipeline
 

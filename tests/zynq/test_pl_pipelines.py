@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
+from zynq_frames import lit_frame
 
-from tests.zynq.synthetic import lit_frame
 from zynq.pl import FastPipeline, PipelineParams, ReferencePipeline
 from zynq.pl.blocks import block_thresholds
 from zynq.pl.objects import AREA

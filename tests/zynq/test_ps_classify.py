@@ -4,40 +4,12 @@ from __future__ import annotations
 
 import math
 
-import cv2
 import numpy as np
 import pytest
+from zynq_frames import RING, SQUARE, draw_pad
 
 from sitl.marker import MarkerParams
 from zynq.ps import MarkerDetector, PadGeometry
-
-SQUARE = 40  # px: a pad seen from about 5.5 m
-RING = 5 * SQUARE
-
-
-def draw_pad(centre: tuple[float, float], theta_deg: float, ring: bool = True,
-             rect_along_axis: bool = False, square: bool = True,
-             rect: bool = True) -> np.ndarray:
-    """A white sheet with the reference marker, heading ``theta_deg`` clockwise from up."""
-    img = np.full((720, 1280, 3), 110, np.uint8)
-    cx, cy = centre
-    t = math.radians(theta_deg)
-    ax, ay = math.sin(t), -math.cos(t)  # heading axis in the image
-    sheet = ((cx, cy), (RING * 1.11, RING * 1.11), theta_deg)
-    cv2.fillPoly(img, [np.round(cv2.boxPoints(sheet)).astype(np.int32)], (230, 230, 230))
-    if ring:
-        cv2.circle(img, (round(cx), round(cy)), round(RING * 0.455), (25, 25, 25),
-                   round(RING * 0.09))
-    offset = 0.30 / 0.342 * SQUARE  # centre -> centroid, from the marker's proportions
-    if square:
-        box = ((cx + ax * offset, cy + ay * offset), (SQUARE, SQUARE), theta_deg)
-        cv2.fillPoly(img, [np.round(cv2.boxPoints(box)).astype(np.int32)], (25, 25, 25))
-    if rect:
-        size = (SQUARE, 2.5 * SQUARE) if rect_along_axis else (2.5 * SQUARE, SQUARE)
-        box = ((cx - ax * offset, cy - ay * offset), size, theta_deg)
-        cv2.fillPoly(img, [np.round(cv2.boxPoints(box)).astype(np.int32)], (25, 25, 25))
-    return img
-
 
 @pytest.mark.parametrize("theta_deg", [0.0, 30.0, 90.0, -90.0, 180.0, -135.0])
 def test_position_and_heading_follow_the_image_conventions(theta_deg) -> None:
