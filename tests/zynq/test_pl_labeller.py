@@ -60,3 +60,11 @@ def test_empty_and_full_images() -> None:
     full = RunLabeller(np.ones((5, 7), np.uint8)).run()
     assert full.tolist() == [[35, 5 * 21, 7 * 10, 0, 0, 6, 4]]
     assert np.array_equal(label(np.zeros((5, 7), np.uint8)), np.zeros((0, 7), np.int64))
+
+
+def test_more_objects_than_16_bit_labels_fall_back_to_32_bits() -> None:
+    binary = np.zeros((720, 1280), np.uint8)
+    binary[::2, ::2] = 1  # 230400 isolated pixels
+    table = label(binary)
+    assert len(table) == 360 * 640 and np.all(table[:, AREA] == 1)
+    assert table[-1].tolist() == [1, 1278, 718, 1278, 718, 1278, 718]
