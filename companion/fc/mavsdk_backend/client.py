@@ -1,4 +1,4 @@
-"""The flight-controller client on MAVSDK (4.x, in-process asyncio API), for PX4.
+"""The flight-controller client on MAVSDK (4.x, in-process asyncio API), PX4 and ArduCopter.
 
 MAVSDK runs on one asyncio loop in a background thread (:class:`LoopThread`); every ABC method
 submits coroutines to it and waits for them, each wait bounded. While a MAVSDK call is in
@@ -41,6 +41,7 @@ from companion.fc.mavsdk_backend.feed import TelemetryFeed
 from companion.fc.mavsdk_backend.results import command_error, mode_error
 from companion.fc.mavsdk_backend.runner import LoopThread
 from companion.fc.pymavlink_backend.client import _require_finite
+from companion.fc.pymavlink_backend.personality import ArduCopter, Personality, Px4
 from companion.fc.pymavlink_backend.stream import PositionTarget, VelocityTarget
 from companion.fc.telemetry import LandedState, Telemetry
 from sitl.pose import wrap_angle
@@ -50,16 +51,22 @@ logger = logging.getLogger(__name__)
 T = TypeVar("T")
 Target = VelocityTarget | PositionTarget
 
-OFFBOARD_MODE = "OFFBOARD"
-HOLD_MODE = "AUTO.LOITER"
-LAND_MODE = "AUTO.LAND"
+# Mode names and hold strategy per autopilot, shared with the pymavlink backend.
+PERSONALITIES: dict[Autopilot, type[Personality]] = {Autopilot.PX4: Px4,
+                                                     Autopilot.ARDUPILOT: ArduCopter}
+# ArduPilot streams only HEARTBEAT until asked (rates follow PX4's onboard link)
+ARDUPILOT_RATES_HZ = {"position_velocity_ned": 30.0, "attitude_quaternion": 50.0,
+                      "position": 10.0, "distance_sensor": 10.0, "landed_state": 5.0,
+                      "health": 2.0}
+_TAKEOFF_DONE_M_S = 0.1   # vertical speed below which the autopilot's own takeoff has ended
+_TAKEOFF_MIN_M = 1.0
 _WATCHDOG_PERIOD_S = 0.1  # wall clock: how soon a stalled caller's setpoint is zeroed
 _PACE_SLACK_S = 0.5       # behind real time by more than this: start pacing afresh
 _ZERO = VelocityTarget(0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 class MavsdkFlightController(FlightController):
-    """PX4 through MAVSDK (see docs/mavsdk_backend.md for the options)."""
+    """PX4 or ArduCopter through MAVSDK (see docs/mavsdk_backend.md for the options)."""
 
     def __init__(self, runner: LoopThread, mavsdk: Mavsdk, clock: Clock, *, name: str,
                  local_port: int | None,
@@ -104,6 +111,7 @@ class MavsdkFlightController(FlightController):
         self._max_speed = max_speed_factor
         self._fail_safe_action = fail_safe_action
 
+        self._personality: Personality | None = None
         self._feed: TelemetryFeed | None = None
         self._action: ActionAsync | None = None
         self._offboard: OffboardAsync | None = None
@@ -120,8 +128,7 @@ class MavsdkFlightController(FlightController):
 
     @property
     def autopilot(self) -> str:
-        self._need_connected()
-        return "px4"
+        return self._need_connected().name
 
     @property
     def telemetry(self) -> Telemetry:
@@ -131,11 +138,12 @@ class MavsdkFlightController(FlightController):
     def local_port(self) -> int | None:
         return self._local_port
 
-    def _need_connected(self) -> None:
+    def _need_connected(self) -> Personality:
         if self._closed:
             raise NotConnectedError(f"the link to {self._name} is closed")
-        if self._feed is None:
+        if self._personality is None:
             raise NotConnectedError(f"not connected to {self._name}: call connect() first")
+        return self._personality
 
     # ---- waiting on MAVSDK -----------------------------------------------------------------
 
@@ -265,25 +273,37 @@ class MavsdkFlightController(FlightController):
         if system is None:
             raise FlightControllerConnectionError(f"MAVSDK closed the link to {self._name}")
         autopilot = self._await(system.autopilot_type(), "autopilot type")
-        if autopilot != Autopilot.PX4:
-            hint = (" MAVSDK's offboard plugin does not fly ArduCopter GUIDED the way this client "
-                    "needs: use --fc-backend pymavlink" if autopilot == Autopilot.ARDUPILOT else "")
+        if autopilot not in PERSONALITIES:
             raise FlightControllerConnectionError(
-                f"the MAVSDK backend flies PX4; {self._name} is {autopilot.name}.{hint}")
-        self._feed = TelemetryFeed(self.clock, "px4")
-        self._await(self._attach(system), "subscribe to telemetry")
-        logger.info("connected to px4 on %s through MAVSDK", self._name)
+                f"the MAVSDK backend flies PX4 and ArduPilot; {self._name} is {autopilot.name} "
+                "(use --fc-backend pymavlink to try the generic MAVLink client)")
+        personality = PERSONALITIES[autopilot]()
+        self._feed = TelemetryFeed(self.clock, personality.name)
+        telemetry = self._await(self._attach(system), "subscribe to telemetry")
+        if personality.needs_stream_requests:
+            self._request_streams(telemetry)
+        self._personality = personality
+        logger.info("connected to %s on %s through MAVSDK", personality.name, self._name)
 
-    async def _attach(self, system: Any) -> None:
+    def _request_streams(self, telemetry: TelemetryAsync) -> None:
+        for stream, hz in ARDUPILOT_RATES_HZ.items():
+            try:
+                self._await(getattr(telemetry, f"set_rate_{stream}")(hz), f"set_rate_{stream}")
+            except Exception as exc:  # noqa: BLE001 - a missing stream shows in wait_ready
+                # MAVSDK's health rate covers several messages: UNSUPPORTED for one is normal
+                logger.info("stream %s at %g Hz not (fully) set up: %s", stream, hz, exc)
+
+    async def _attach(self, system: Any) -> TelemetryAsync:
         telemetry = TelemetryAsync(system)
         self._action = ActionAsync(system)
         self._offboard = OffboardAsync(system)
         # asyncio keeps only weak references to tasks: hold them, or they vanish mid-flight
         self._tasks = [*self._feed.start(telemetry), asyncio.get_running_loop().create_task(
             self._watchdog(), name="mavsdk-setpoint-watchdog")]
+        return telemetry
 
     def wait_ready(self, timeout_s: float = 60.0, *, need_rangefinder: bool = False) -> None:
-        self._need_connected()
+        personality = self._need_connected()
 
         def missing() -> list[str]:
             tel, now = self.telemetry, self.clock.now()
@@ -305,7 +325,8 @@ class MavsdkFlightController(FlightController):
             return items
 
         self._wait_until(lambda: not missing(), timeout_s, lambda: (
-            f"px4 not ready after {timeout_s:g} s: still waiting for " + ", ".join(missing())))
+            f"{personality.name} not ready after {timeout_s:g} s: still waiting for "
+            + ", ".join(missing())))
 
     # ---- commands --------------------------------------------------------------------------
 
@@ -358,10 +379,14 @@ class MavsdkFlightController(FlightController):
         goal = altitude_m - self._altitude_tolerance_m
         self._action_call("NAV_TAKEOFF", self._action.takeoff())
 
-        def climbed() -> bool:  # PX4 climbs to its own MIS_TAKEOFF_ALT, then loiters
+        def climbed() -> bool:
+            # The autopilot climbs to its own takeoff altitude (PX4 MIS_TAKEOFF_ALT 2.5 m,
+            # MAVSDK's 2 m for ArduPilot) and stops there.
             tel = self.telemetry
+            vz = tel.velocity_ned_m_s[2] if tel.velocity_ned_m_s else math.inf
             return self._altitude() >= goal or (
-                tel.mode == HOLD_MODE and tel.landed_state == LandedState.IN_AIR)
+                tel.landed_state == LandedState.IN_AIR and self._altitude() > _TAKEOFF_MIN_M
+                and abs(vz) < _TAKEOFF_DONE_M_S)
 
         self._wait_until(climbed, timeout_s, lambda: (
             f"takeoff to {altitude_m:g} m: at {self._altitude():.2f} m after {timeout_s:g} s "
@@ -377,10 +402,10 @@ class MavsdkFlightController(FlightController):
         logger.info("took off to %.2f m", self._altitude())
 
     def _enter_offboard(self, target: Target) -> None:
-        """Start streaming ``target``; switch to OFFBOARD after the warm-up (confirmed)."""
-        self._need_connected()
+        """Start streaming ``target``; switch to OFFBOARD (GUIDED) after the warm-up (confirmed)."""
+        offboard_mode = self._need_connected().offboard_mode
         self._set_target(target)
-        if self.telemetry.mode == OFFBOARD_MODE:
+        if self.telemetry.mode == offboard_mode:
             return
         start = self.clock.now()
         # PX4 accepts OFFBOARD only after it has seen the stream for a while
@@ -390,8 +415,8 @@ class MavsdkFlightController(FlightController):
             try:
                 self._await(self._offboard.start(), "start offboard")
             except OffboardError as exc:
-                raise mode_error(OFFBOARD_MODE, self.telemetry.mode, exc) from exc
-            self._confirm_mode(OFFBOARD_MODE)
+                raise mode_error(offboard_mode, self.telemetry.mode, exc) from exc
+            self._confirm_mode(offboard_mode)
         except FlightControllerError:
             self._stop_offboard_quietly()
             raise
@@ -455,24 +480,34 @@ class MavsdkFlightController(FlightController):
             logger.warning("could not stop offboard: %s", exc)
 
     def hold(self) -> None:
-        self._need_connected()
-        if self._target is not None or self.telemetry.mode == OFFBOARD_MODE:
+        personality = self._need_connected()
+        if personality.hold_by_position_target:
+            # ArduCopter: MAVSDK's Hold (LOITER/BRAKE) takes its cue from RC sticks, and the
+            # built-in vehicle refuses it; GUIDED with a position target at the current pose
+            # holds without RC. What MAVSDK re-sends is then that place, never a velocity.
+            pose = self.telemetry.pose
+            if pose is None:
+                raise FlightControllerError("hold needs a position estimate, none received yet")
+            self._enter_offboard(PositionTarget(pose.north_m, pose.east_m, pose.down_m,
+                                                pose.yaw_rad))
+            return
+        if self._target is not None or self.telemetry.mode == personality.offboard_mode:
             # Offboard.stop: MAVSDK stops re-sending the setpoint, then asks for Hold
             with self._target_lock:
                 self._target = None
             try:
                 self._await(self._offboard.stop(), "stop offboard")
             except OffboardError as exc:
-                raise mode_error(HOLD_MODE, self.telemetry.mode, exc) from exc
+                raise mode_error(personality.hold_mode, self.telemetry.mode, exc) from exc
         else:
             try:
                 self._await(self._action.hold(), "hold")
             except ActionError as exc:
-                raise mode_error(HOLD_MODE, self.telemetry.mode, exc) from exc
-        self._confirm_mode(HOLD_MODE)
+                raise mode_error(personality.hold_mode, self.telemetry.mode, exc) from exc
+        self._confirm_mode(personality.hold_mode)
 
     def land(self) -> None:
-        self._need_connected()
+        land_mode = self._need_connected().land_mode
         if isinstance(self._target, VelocityTarget):
             # Offboard.stop would switch to Hold; instead make what MAVSDK re-sends a zero (it
             # stops re-sending by itself once HEARTBEAT shows a mode other than OFFBOARD).
@@ -480,8 +515,8 @@ class MavsdkFlightController(FlightController):
         try:
             self._await(self._action.land(), "land")
         except ActionError as exc:
-            raise mode_error(LAND_MODE, self.telemetry.mode, exc) from exc
-        self._confirm_mode(LAND_MODE)
+            raise mode_error(land_mode, self.telemetry.mode, exc) from exc
+        self._confirm_mode(land_mode)
         with self._target_lock:
             self._target = None
 
@@ -500,7 +535,7 @@ class MavsdkFlightController(FlightController):
         logger.info("landed and disarmed")
 
     def fail_safe(self) -> None:
-        if self._closed or self._feed is None:
+        if self._closed or self._personality is None:
             return
         try:
             if isinstance(self._target, VelocityTarget):

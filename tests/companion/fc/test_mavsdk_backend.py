@@ -14,9 +14,8 @@ import numpy as np
 import pytest
 
 from companion.clock import LockstepClock, WallClock
-from companion.fc import (CommandRejected, FlightController, FlightControllerConnectionError,
-                          FlightControllerTimeout, LandedState, NotConnectedError,
-                          open_flight_controller, parse_fc_url)
+from companion.fc import (CommandRejected, FlightController, FlightControllerTimeout,
+                          LandedState, NotConnectedError, open_flight_controller, parse_fc_url)
 from companion.fc.mavsdk_backend import mavsdk_url
 from sitl.vehicle.vehicle import SimulatedVehicle
 
@@ -216,10 +215,28 @@ def test_an_exception_in_a_with_block_leaves_the_vehicle_holding(airborne):
         fc.poll()
 
 
-def test_ardupilot_is_refused_naming_the_alternative(make_pair):
-    fc, _ = make_pair("ardupilot")
-    with pytest.raises(FlightControllerConnectionError, match="--fc-backend pymavlink"):
-        fc.connect(timeout_s=5.0)
+def test_ardupilot_flies_guided_and_holds_on_a_position_target(make_pair):
+    fc, vehicle = make_pair("ardupilot")
+    fc.connect(timeout_s=5.0)
+    assert fc.autopilot == "ardupilot"
+    fc.wait_ready(timeout_s=60.0)  # ArduCopter: ready about 40 s after boot, streams on request
+    assert fc.telemetry.mode == vehicle.mode == "STABILIZE" and fc.telemetry.prearm_ok
+    fc.arm()
+    fc.takeoff(5.0)  # MAVSDK's own takeoff (2 m, GUIDED), the rest by a position target
+    assert vehicle.pose.altitude_m == pytest.approx(5.0, abs=0.4)
+    fc.fly_to(0.0, 0.0, 5.0, math.radians(-90.0))
+    assert vehicle.mode == fc.telemetry.mode == "GUIDED"
+    fc.start_offboard()
+    start = vehicle.pose.position_ned[:2].copy()
+    fly_for(fc, 2.0, (1.5, 0.0, 0.0, 0.0))
+    assert_direction(vehicle.pose.position_ned[:2] - start, math.radians(-90.0))
+    fc.hold()
+    step_vehicle_only(fc, 3.0)  # only MAVSDK re-sends now: the place, not the velocity
+    assert horizontal_speed(vehicle) < 0.3 and vehicle.mode == "GUIDED"
+    fc.land()
+    assert vehicle.mode == "LAND"
+    fc.wait_landed(timeout_s=30.0)
+    assert not vehicle.armed and vehicle.pose.altitude_m < 0.05
 
 
 def test_real_time_against_a_free_running_vehicle():
