@@ -80,7 +80,7 @@ class ControllerConfig:
     # Descent profile.
     descent_min_m_s: float = 0.4    # speed at H_L (PX4 lands at 0.7 m/s after `l:`)
     descent_max_m_s: float = 1.5
-    land_altitude_m: float = 2.5    # H_L: the pad stays in view with margin for tilt and drift
+    land_altitude_m: float = 2.0    # H_L: just above where the rectangle leaves the view (1.75 m)
     # Clamps.
     max_xy_m_s: float = 2.0         # horizontal speed (norm)
     max_yaw_rate_deg_s: float = 60.0
@@ -101,6 +101,8 @@ class ControllerConfig:
     lost_timeout_s: float = 2.0     # hold this long, then abandon descent and climb
     lost_climb_m_s: float = 0.3
     lost_climb_ceiling_m: float = 12.0
+    lost_land_margin_m: float = 0.4  # lost this little above H_L, within 2 land windows: ...
+    lost_land_s: float = 0.3        # ... land after this long instead of climbing
     max_dt_s: float = 0.5           # a longer gap between updates counts as this (safe integration)
     altitude_filter: AltitudeFilterConfig = field(default_factory=AltitudeFilterConfig)
 
@@ -110,7 +112,7 @@ class ControllerConfig:
                     "align_window_rad", "land_window_m", "land_window_rad",
                     "land_max_speed_m_s", "rate_filter_s", "land_window_relax_s", "lost_climb_ceiling_m",
                     "max_dt_s")
-        non_negative = ("camera_forward_m", "camera_down_m", "ki_ratio", "integral_limit_m_s",
+        non_negative = ("lost_land_margin_m", "lost_land_s", "camera_forward_m", "camera_down_m", "ki_ratio", "integral_limit_m_s",
                         "integral_zone_per_m", "align_window_per_m", "integral_zone_rad", "descent_min_m_s", "dwell_s", "land_dwell_s",
                         "lost_timeout_s", "lost_climb_m_s")
         for name in positive:
@@ -197,6 +199,7 @@ class LandingController:
         self._inside_since: float | None = None
         self._at_h_l_since: float | None = None
         self._lost_since: float | None = None
+        self._lost_centred = False          # the pad was nearly centred, descending, when lost
         self._integral = (0.0, 0.0)
         self._command = (0.0, 0.0, 0.0)
         self._last_heading = 0.0
@@ -262,9 +265,7 @@ class LandingController:
         if self._dwelled(at_rest, t_s, cfg.land_dwell_s):
             logger.info("land at %.2f m: error %.3f m, %.4f rad", estimate.altitude_m,
                         error.distance_m, error.heading_rad)
-            self._stage = LANDED
-            self._command = (0.0, 0.0, 0.0)
-            return ControlCommand(0.0, 0.0, 0.0, 0.0, True)
+            return self._land()
         vz = self._descent_speed(estimate.altitude_m, error, window_m)
         return self._output((vx, vy, vz), yaw_rate, dt)
 
@@ -325,12 +326,24 @@ class LandingController:
     def _pad_lost(self, estimate: AltitudeEstimate | None, t_s: float, dt: float) -> ControlCommand:
         cfg = self._config
         self._inside_since = None
-        self._error = None
-        self._error_rate = (0.0, 0.0)
         if self._lost_since is None:
             self._lost_since = t_s
+            last = self._error
+            self._lost_centred = (self._stage == DESCEND and last is not None
+                                  and last.distance_m <= 2.0 * cfg.land_window_m
+                                  and abs(last.heading_rad) <= 2.0 * cfg.land_window_rad)
             logger.info("pad lost at t=%.2f s (stage %s, altitude %s): holding", t_s, self._stage,
                         "unknown" if estimate is None else f"{estimate.altitude_m:.2f} m")
+        self._error = None
+        self._error_rate = (0.0, 0.0)
+        # Lost just above H_L while nearly centred: the view is at its smallest and a little tilt
+        # or drift hides the pad; landing now beats climbing away and aligning again.
+        if (self._lost_centred and estimate is not None
+                and estimate.altitude_m <= cfg.land_altitude_m + cfg.lost_land_margin_m
+                and t_s - self._lost_since >= cfg.lost_land_s):
+            logger.info("pad lost at %.2f m, just above H_L, while centred: land",
+                        estimate.altitude_m)
+            return self._land()
         vz = 0.0
         if t_s - self._lost_since >= cfg.lost_timeout_s:
             if self._stage == DESCEND:
@@ -343,6 +356,11 @@ class LandingController:
         return self._output((0.0, 0.0, vz), 0.0, dt)
 
     # -- helpers ----------------------------------------------------------------------------
+
+    def _land(self) -> ControlCommand:
+        self._stage = LANDED
+        self._command = (0.0, 0.0, 0.0)
+        return ControlCommand(0.0, 0.0, 0.0, 0.0, True)
 
     def _step_time(self, t_s: float) -> float:
         if not math.isfinite(t_s):

@@ -336,3 +336,22 @@ def test_time_going_back_is_tolerated_and_non_finite_time_rejected():
 def test_bad_config_is_a_value_error(kwargs):
     with pytest.raises(ValueError):
         ControllerConfig(**kwargs)
+
+
+def test_pad_lost_just_above_h_l_while_centred_lands_instead_of_climbing():
+    ctrl, t = descending()
+    _, t = descend_to(ctrl, t, 6.0, HL + 0.2)
+    cmd, t = run(ctrl, None, HL + 0.2, RAW.lost_land_s - DT, t)
+    assert not cmd.land
+    cmd, _ = run(ctrl, None, HL + 0.2, 3 * DT, t)
+    assert cmd.land and ctrl.stage == "landed"
+
+
+@pytest.mark.parametrize("case", ["off_centre", "too_high"])
+def test_pad_lost_off_centre_or_high_up_does_not_land(case):
+    ctrl, t = descending()
+    h = HL + 0.2 if case == "off_centre" else HL + RAW.lost_land_margin_m + 1.0
+    x_px = 3 * RAW.land_window_m * RAW.focal_px / h if case == "off_centre" else 0.0
+    _, t = descend_to(ctrl, t, 6.0, h, x_px=x_px)
+    cmd, _ = run(ctrl, None, h, RAW.lost_timeout_s + 0.5, t)
+    assert not cmd.land and cmd.vz_m_s < 0          # climbing to look for it
