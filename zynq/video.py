@@ -259,7 +259,11 @@ class UnixFrameReceiver:
         return self._store.dropped
 
     def open(self) -> None:
-        """Bind and listen on ``path`` (a stale socket file left by a dead twin is replaced)."""
+        """Bind and listen on ``path`` (a stale socket file left by a dead twin is replaced).
+
+        Nothing if already listening (so ``with open_frame_source(...)`` opens once)."""
+        if self._listener is not None:
+            return
         if os.path.exists(self.path):
             if not _is_socket(self.path):
                 raise VideoError(f"{self.path} exists and is not a socket")
@@ -411,7 +415,11 @@ class CaptureFrameSource:
         return self._channel.dropped
 
     def open(self) -> None:
+        """Start capturing; nothing if already started."""
         import cv2
+
+        if self._thread is not None:
+            return
 
         # OpenCV logs its own lines on a failed open; the error below says it in one.
         level = cv2.utils.logging.getLogLevel()

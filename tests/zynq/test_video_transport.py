@@ -181,21 +181,22 @@ def test_sender_to_a_vanished_receiver_fails_clearly(tmp_path: Path) -> None:
 
 
 def test_video_file_source_reads_frames_in_order(tmp_path: Path) -> None:
+    """A file plays at its own rate (20 frames at 20 fps here), newest frame first."""
     path = tmp_path / "clip.avi"
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 100.0, (64, 48))
-    for i in range(6):
-        writer.write(np.full((48, 64, 3), 40 * i, dtype=np.uint8))
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 20.0, (64, 48))
+    for i in range(20):
+        writer.write(np.full((48, 64, 3), 10 * i, dtype=np.uint8))
     writer.release()
+    seen = []
     with open_frame_source(str(path)) as source:
-        seen = []
-        while len(seen) < 3:
-            frame = source.receive(timeout_s=2.0)
-            assert frame is not None
+        while (frame := source.receive(timeout_s=1.0)) is not None:
             seen.append(frame)
     ids = [f.frame_id for f in seen]
-    assert ids == sorted(ids) and seen[0].image.shape == (48, 64, 3)
-    # Brightness follows the frame index (JPEG is lossy, so only roughly).
-    assert all(abs(float(f.image.mean()) - 40 * f.frame_id) < 8 for f in seen)
+    assert len(ids) >= 5 and ids == sorted(set(ids)) and ids[-1] == 19
+    assert seen[0].image.shape == (48, 64, 3)
+    # Timestamps come from the file (50 ms apart), brightness follows the index (JPEG: roughly).
+    assert all(abs(f.t_s - 0.05 * f.frame_id) < 0.01 for f in seen)
+    assert all(abs(float(f.image.mean()) - 10 * f.frame_id) < 8 for f in seen)
 
 
 def test_open_frame_source_rejects_unknown_addresses(tmp_path: Path) -> None:
@@ -213,3 +214,16 @@ def test_wire_header_is_as_documented() -> None:
     assert len(data) == 25 + 18
     assert data[:25] == b"HLVF" + struct.pack("<Q", 258) + struct.pack("<d", 1.5) \
         + bytes([3, 0, 2, 0, 3])
+
+
+def test_opening_twice_listens_once(tmp_path: Path) -> None:
+    """open_frame_source opens; a `with` on its result must not open a second listener."""
+    path = str(tmp_path / "video.sock")
+    with open_frame_source(f"unix://{path}", FrameMode.EVERY) as rx:
+        first = rx.fileno()
+        rx.open()
+        assert rx.fileno() == first
+        with UnixFrameSender(path) as tx:
+            tx.connect()
+            tx.send(_frame(0, np.random.default_rng(8)))
+            assert rx.receive(timeout_s=2.0).frame_id == 0
