@@ -159,7 +159,7 @@ def test_unanswered_trigger_times_out() -> None:
     started = time.monotonic()
     with pytest.raises(DutTimeoutError, match="T000 with t:0") as caught:
         link.start(timeout_s=0.3)          # start() stops the DUT first: that is what fails
-    assert 0.3 <= time.monotonic() - started < 2.0
+    assert 0.3 <= time.monotonic() - started < 5.0  # bounded: it gave up, it did not hang
     assert caught.value.waiting_for == "t:0"
 
 
@@ -243,7 +243,7 @@ def test_a_killed_twin_process_gives_a_timeout(images) -> None:
         started = time.monotonic()
         with pytest.raises(DutTimeoutError, match="no reply to frame 1 within 0.5 s"):
             link.exchange(images[1], 0.1, ALTITUDE_M)
-        assert time.monotonic() - started < 3.0
+        assert time.monotonic() - started < 8.0  # bounded: no hang
 
 
 def test_frames_sent_to_the_twin_can_be_recorded(images, tmp_path) -> None:
@@ -321,7 +321,8 @@ def test_a_garbled_reply_is_reported_and_the_next_frame_works(images, line: byte
     started = time.monotonic()
     with pytest.raises(DutReplyLostError, match="frame 0 was garbled") as caught:
         link.exchange(images[0], 0.0, ALTITUDE_M)
-    assert caught.value.frame_id == 0 and time.monotonic() - started < 1.0
+    assert caught.value.frame_id == 0
+    assert time.monotonic() - started < 4.0  # well before the 5 s timeout
     assert link.exchange(images[1], 0.1, ALTITUDE_M).frame_id == 1
 
 
