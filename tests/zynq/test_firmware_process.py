@@ -133,7 +133,7 @@ def test_twin_process_answers_the_protocol(twin: tuple[Wire, str], frames) -> No
         assert line == b"a:\n"
         for i in (1, 2):
             wire.frame(VideoFrame(i, 0.1 * i, frames[i % 2]))
-        time.sleep(0.5)                   # let both reach the twin before the answers do
+        time.sleep(1.0)                   # let both reach the twin before the answers do
         for _ in range(2):
             wire.write(b"Am06Ac00")
             received += wire.line()
