@@ -531,12 +531,7 @@ class TwinProcess:
         writes may land inside its message."""
         if self._pty is None:
             raise DutLinkError("twin process is not open")
-        path = self._pty.dut_path if toward_pc else self._pty.pc_path
-        fd = os.open(path, os.O_WRONLY | os.O_NOCTTY)
-        try:
-            os.write(fd, data)
-        finally:
-            os.close(fd)
+        self._pty.inject("pc" if toward_pc else "dut", data)
 
     def kill(self) -> None:
         """Kill the twin at once, as a crash would (the link then times out)."""
