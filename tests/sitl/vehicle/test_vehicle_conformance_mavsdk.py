@@ -60,8 +60,9 @@ async def _fly(vehicle: SimulatedVehicle, port: int, start_vehicle) -> dict:
         await offboard.set_velocity_body(VelocityBodyYawspeed(2.0, 0.0, 0.0, 30.0))
         await offboard.start()
         await _first(telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.OFFBOARD, 3.0)
-        yaw0 = vehicle.pose.yaw_rad
-        await asyncio.sleep(3.0 / SPEED_FACTOR)  # 3 s simulated
+        yaw0, t0 = vehicle.pose.yaw_rad, vehicle.time_s
+        while vehicle.time_s < t0 + 3.0:  # 3 s simulated, however the machine paces it
+            await asyncio.sleep(0.02)
         seen["turned_deg"] = math.degrees((vehicle.pose.yaw_rad - yaw0) % (2 * math.pi))
         seen["speed_mps"] = horizontal_speed(vehicle)
         vn, ve, _ = vehicle.velocity_ned
@@ -92,6 +93,7 @@ def test_mavsdk_connects_reads_telemetry_arms_takes_off_flies_offboard_and_lands
             runner.join(5.0)
         vehicle.close()
     par = vehicle.params
+    print(seen)  # shown by pytest when an assertion below fails
     assert abs(seen["position"].latitude_deg - par.home_lat_deg) < 1e-4
     assert abs(seen["position"].absolute_altitude_m - par.home_alt_amsl_m) < 1.0
     assert seen["mode_at_boot"] == FlightMode.POSCTL
