@@ -10,8 +10,9 @@ Setpoints fail closed. MAVSDK's offboard plugin re-sends the last setpoint by it
 (wall clock) for as long as offboard is active, whether or not anybody renews it. So the
 client (a) renews the current target itself on the injected clock from ``poll()``, replacing a
 velocity target nobody renewed for ``setpoint_timeout_s`` by zero velocity, (b) runs a watchdog
-on the loop thread that hands MAVSDK that zero even if the caller's thread stalls, and (c) stops
-offboard in ``hold()`` (``Offboard.stop``, which also stops MAVSDK's re-sending) and zeroes the
+on the loop thread that hands MAVSDK that zero even if the caller's thread stalls, (c) holds
+with ``Offboard.stop`` on PX4 (which also ends MAVSDK's re-sending) and with a position target
+at the current pose on ArduCopter (a re-sent place, never a velocity), and (d) zeroes the
 setpoint before ``land()``, so a re-sent setpoint is never a moving one. See
 docs/mavsdk_backend.md.
 """
@@ -167,7 +168,7 @@ class MavsdkFlightController(FlightController):
         return future.result()
 
     def _pace(self, future: concurrent.futures.Future | None = None) -> None:
-        """Keep a lockstep clock within ``max_speed_factor`` x real time (no-op on the wall clock)."""
+        """Keep a lockstep clock within ``max_speed_factor`` x real time (no-op on wall time)."""
         wall, now = time.monotonic(), self.clock.now()
         if self._pace_origin is None:
             self._pace_origin = (wall, now)
@@ -229,8 +230,8 @@ class MavsdkFlightController(FlightController):
         else:
             future.add_done_callback(_log_failed_send)
 
-    def _set_target(self, target: Target | None) -> None:
-        """Stream ``target`` from now on (handed to MAVSDK at once); None stops our stream."""
+    def _set_target(self, target: Target) -> None:
+        """Stream ``target`` from now on (handed to MAVSDK at once)."""
         with self._target_lock:
             self._target = target
             self._stale_reported = False
@@ -262,7 +263,7 @@ class MavsdkFlightController(FlightController):
     def connect(self, timeout_s: float = 10.0) -> None:
         if self._closed:
             raise NotConnectedError(f"the link to {self._name} is closed")
-        if self._feed is not None:
+        if self._personality is not None:
             return
         try:
             system = self._await(self._mavsdk.first_autopilot(timeout_s=-1.0), "connect",
@@ -279,7 +280,11 @@ class MavsdkFlightController(FlightController):
                 "(use --fc-backend pymavlink to try the generic MAVLink client)")
         personality = PERSONALITIES[autopilot]()
         self._feed = TelemetryFeed(self.clock, personality.name)
-        telemetry = self._await(self._attach(system), "subscribe to telemetry")
+        try:
+            telemetry = self._await(self._attach(system), "subscribe to telemetry")
+        except BaseException:
+            self._feed = None
+            raise
         if personality.needs_stream_requests:
             self._request_streams(telemetry)
         self._personality = personality
