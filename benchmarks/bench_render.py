@@ -9,7 +9,10 @@ Plus a bare 2048x2048-source warpPerspective for scale.
 
     python benchmarks/bench_render.py [--frames N] [--threads T]
 
-Figures depend on the machine's load: quote the printed load average with them.
+Figures depend on the machine's load: quote the printed load average with them. Per run it
+prints the wall-clock rate (everything included), the median wall frame time (the typical
+frame; map bakes are rare frames) and the rate in CPU time of this process (which leaves out
+the time other processes held the core).
 """
 
 from __future__ import annotations
@@ -57,11 +60,16 @@ def hover(frames: int) -> list[Pose]:
                           rng.normal(0.0, 0.2), rng.normal(0.0, 0.2)) for _ in range(frames)]
 
 
-def time_frames(render, poses: list[Pose]) -> float:
-    start = time.perf_counter()
-    for pose in poses:
+def time_frames(render, poses: list[Pose]) -> tuple[np.ndarray, float]:
+    """Wall seconds per frame, and the CPU seconds of the whole run (which leave out the time
+    other processes held the core: on a shared machine the better single-core figure)."""
+    times = np.empty(len(poses))
+    cpu_start = time.process_time()
+    for i, pose in enumerate(poses):
+        start = time.perf_counter()
         render(pose)
-    return time.perf_counter() - start
+        times[i] = time.perf_counter() - start
+    return times, time.process_time() - cpu_start
 
 
 def bare_warp_ms(repeats: int = 50) -> tuple[float, float]:
@@ -100,9 +108,10 @@ def main() -> None:
                 render = camera.render_gray if path == "grey" else camera.render
                 if run_name == "hover":
                     render(poses[0])  # bake the one map outside the timing
-                elapsed = time_frames(render, poses)
-                print(f"  {world_name:7s} {run_name:7s} {path:4s}: {args.frames / elapsed:7.1f} "
-                      f"frames/s ({elapsed / args.frames * 1e3:6.2f} ms/frame)")
+                times, cpu = time_frames(render, poses)
+                print(f"  {world_name:7s} {run_name:7s} {path:4s}: wall {1 / times.mean():6.1f} "
+                      f"frames/s, median frame {np.median(times) * 1e3:5.2f} ms; CPU "
+                      f"{len(poses) / cpu:6.1f} frames/s ({cpu / len(poses) * 1e3:5.2f} ms)")
 
 
 if __name__ == "__main__":

@@ -146,14 +146,27 @@ class WorldParams:
         return replace(self, pad_north_m=north_m, pad_east_m=east_m, pad_yaw_rad=yaw_rad)
 
 
-@dataclass(frozen=True, slots=True)
 class _GroundMap:
-    bgr: np.ndarray
-    gray: np.ndarray
-    # Map pixel (col, row) -> ground: north = north0 - row*res, east = east0 + col*res.
-    north0_m: float
-    east0_m: float
-    res_m: float
+    """One baked map: grey at once, BGR merged from its planes only when a BGR frame asks.
+    Map pixel (col, row) -> ground: north = north0 - row*res, east = east0 + col*res."""
+
+    def __init__(self, planes: list[np.ndarray], north0_m: float, east0_m: float,
+                 res_m: float) -> None:
+        blue, green, red = planes
+        # ITU-R BT.601 luma, as cv2.COLOR_BGR2GRAY.
+        self.gray = cv2.addWeighted(cv2.addWeighted(blue, 0.114, green, 0.587, 0.0), 1.0,
+                                    red, 0.299, 0.0)
+        self._planes: list[np.ndarray] | None = planes
+        self._bgr: np.ndarray | None = None
+        self.north0_m, self.east0_m, self.res_m = north0_m, east0_m, res_m
+
+    @property
+    def bgr(self) -> np.ndarray:
+        if self._bgr is None:
+            assert self._planes is not None
+            self._bgr = cv2.merge(self._planes)
+            self._planes = None
+        return self._bgr
 
     def image_from_map(self, image_from_ground_h: np.ndarray) -> np.ndarray:
         ground_from_map = np.array([[0.0, -self.res_m, self.north0_m],
@@ -162,7 +175,7 @@ class _GroundMap:
 
     def holds(self, lo_ne: np.ndarray, hi_ne: np.ndarray) -> bool:
         """Whether the box [lo, hi] (north, east) lies inside, a texel from the edges."""
-        size = self.bgr.shape[0]
+        size = self.gray.shape[0]
         north_lo = self.north0_m - (size - 2) * self.res_m
         east_hi = self.east0_m + (size - 2) * self.res_m
         return bool(lo_ne[0] >= north_lo and hi_ne[0] <= self.north0_m - self.res_m
@@ -297,8 +310,7 @@ class World:
         north0, east0 = ci * step + half, cj * step - half
         logger.debug("baking ground map level %d (%.1f mm/px) at %.1f N %.1f E",
                      level, res * 1e3, ci * step, cj * step)
-        bgr = self._bake(level, north0, east0, res)
-        ground_map = _GroundMap(bgr, cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY), north0, east0, res)
+        ground_map = _GroundMap(self._bake(level, north0, east0, res), north0, east0, res)
         self._maps[key] = ground_map
         while len(self._maps) > MAX_CACHED_MAPS:
             self._maps.popitem(last=False)
@@ -309,7 +321,8 @@ class World:
     # smooth fields are computed on a 16x coarser grid and upsampled, the fine texture comes
     # from one periodic tile per level, and float work is confined to the windows of shapes.
 
-    def _bake(self, level: int, north0: float, east0: float, res: float) -> np.ndarray:
+    def _bake(self, level: int, north0: float, east0: float, res: float) -> list[np.ndarray]:
+        """The map's B, G, R uint8 planes."""
         p = self.params
         n_px = p.map_px
         north = north0 - np.arange(n_px) * res
@@ -324,7 +337,7 @@ class World:
         self._stamp(planes, north, east, res, p.pad_north_m, p.pad_east_m, p.pad_yaw_rad,
                     m.ring_outer_radius_m + res, m.figures_sdf, tuple(INK_BGR))
         light = self._light(north0, east0, north, east, res)
-        return cv2.merge([cv2.multiply(plane, light, scale=1.0 / 128.0) for plane in planes])
+        return [cv2.multiply(plane, light, scale=1.0 / 128.0) for plane in planes]
 
     def _coarse_grid(self, north0: float, east0: float,
                      res: float) -> tuple[float, float, float, int]:
@@ -411,10 +424,11 @@ class World:
         dn = (north[rows] - c_north)[:, None]
         de = (east[cols] - c_east)[None, :]
         c, s = math.cos(yaw), math.sin(yaw)
-        a = coverage(sdf(c * dn + s * de, -s * dn + c * de), res)
+        a = coverage(sdf(c * dn + s * de, -s * dn + c * de), res).astype(np.float32)
+        keep = 1.0 - a
         for plane, value in zip(planes, colour):
-            blended = plane[rows, cols] * (1.0 - a) + a * value
-            plane[rows, cols] = np.clip(np.round(blended), 0, 255).astype(np.uint8)
+            blended = plane[rows, cols] * keep + a * np.float32(value)
+            plane[rows, cols] = cv2.convertScaleAbs(blended)  # rounds and saturates
 
     def _light(self, north0: float, east0: float, north: np.ndarray, east: np.ndarray,
                res: float) -> np.ndarray:
@@ -445,8 +459,8 @@ class World:
             factor = np.ones((len(sub_n), len(sub_e)))
             _shade_by(factor, sub_n, sub_e, sh)
             shape = (cols.stop - cols.start, rows.stop - rows.start)
-            full = cv2.resize(factor.astype(np.float32), shape, interpolation=cv2.INTER_LINEAR)
-            light[window] = np.round(light[window] * full).astype(np.uint8)
+            full = cv2.resize(_to_factor_u8(factor), shape, interpolation=cv2.INTER_LINEAR)
+            light[window] = cv2.multiply(light[window], full, scale=1.0 / 128.0)
         return light
 
     # --- the scene's random layout ------------------------------------------------------------
