@@ -23,7 +23,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--gcs", action="append", default=[], metavar="URL",
                    help="also serve a ground station on URL, e.g. udpout:127.0.0.1:14550 for "
                    "QGroundControl, as PX4's second link (repeatable)")
-    p.add_argument("--seed", type=int, default=0, help="seed of wind gusts and estimator drift")
+    p.add_argument("--seed", type=int, default=0, help="seed of wind gusts, estimator drift and rangefinder noise")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="stop after S wall-clock seconds (default: run until Ctrl-C)")
     p.set_defaults(handler=run_sitl)
