@@ -61,6 +61,14 @@ class Distractor:
     size_b_m: float
     shade: float  # albedo 0..1
 
+    KINDS = ("disc", "box", "ring", "blob")
+
+    def __post_init__(self) -> None:
+        if self.kind not in self.KINDS:
+            raise ValueError(f"distractor kind must be one of {self.KINDS}, got {self.kind!r}")
+        if not (self.size_a_m > 0 and self.size_b_m >= 0 and 0 <= self.shade <= 1):
+            raise ValueError("distractor sizes must be positive and its shade in [0, 1]")
+
     def sdf(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         if self.kind == "disc":
             return np.hypot(x, y) - self.size_a_m
@@ -68,9 +76,7 @@ class Distractor:
             return box_sdf(x, y, self.size_a_m, self.size_b_m)
         if self.kind == "ring":
             return np.abs(np.hypot(x, y) - self.size_a_m) - self.size_b_m / 2
-        if self.kind == "blob":
-            return _ellipse_sdf(x, y, self.size_a_m, self.size_b_m)
-        raise ValueError(f"unknown distractor kind {self.kind!r}")
+        return _ellipse_sdf(x, y, self.size_a_m, self.size_b_m)
 
     @property
     def radius_m(self) -> float:

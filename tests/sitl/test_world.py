@@ -13,7 +13,7 @@ import pytest
 from companion.cli import main
 from sitl.camera import Camera, CameraParams, CameraPose, project_points
 from sitl.pose import Pose
-from sitl.world import World, WorldParams
+from sitl.world import Distractor, World, WorldParams
 
 POSE = Pose.from_cli(0.3, -0.4, 6.0, 35.0, 4.0, -3.0)
 
@@ -163,6 +163,13 @@ def test_extreme_views_render() -> None:
 def test_bad_params_are_rejected(bad: dict[str, object]) -> None:
     with pytest.raises(ValueError):
         WorldParams(**bad)  # type: ignore[arg-type]
+
+
+def test_bad_distractors_are_rejected() -> None:
+    with pytest.raises(ValueError):
+        Distractor("star", 0.0, 0.0, 0.0, 0.3, 0.1, 0.1)
+    with pytest.raises(ValueError):
+        Distractor("disc", 0.0, 0.0, 0.0, -0.3, 0.0, 0.1)
 
 
 def test_render_cli_writes_the_frame_and_prints_ground_truth(
