@@ -514,8 +514,8 @@ class MavsdkFlightController(FlightController):
     def land(self) -> None:
         land_mode = self._need_connected().land_mode
         if isinstance(self._target, VelocityTarget):
-            # Offboard.stop would switch to Hold; instead make what MAVSDK re-sends a zero (it
-            # stops re-sending by itself once HEARTBEAT shows a mode other than OFFBOARD).
+            # Offboard.stop would switch to Hold; instead make what MAVSDK keeps re-sending (it
+            # does for seconds after LAND) a zero, which the autopilot ignores outside offboard.
             self._set_target(VelocityTarget(0.0, 0.0, 0.0, 0.0, self.clock.now()))
         try:
             self._await(self._action.land(), "land")

@@ -204,6 +204,20 @@ def test_hold_stops_mavsdk_resending(airborne):
         fc.send_velocity_body(1.0, 0.0, 0.0, 0.0)
 
 
+def test_land_from_offboard_leaves_only_zero_setpoints_behind(airborne):
+    """Offboard.stop would switch to Hold, so land() zeroes what MAVSDK keeps re-sending."""
+    fc, vehicle = airborne
+    fly_for(fc, 0.5, (1.5, 0.0, 0.0, 0.0))
+    fc.land()
+    assert vehicle.mode == "AUTO.LAND"
+    altitude = vehicle.pose.altitude_m
+    step_vehicle_only(fc, 1.0)
+    target = vehicle.commander.target
+    assert target.received_s > vehicle.time_s - 0.5  # MAVSDK is still re-sending ...
+    assert target.vel == (0.0, 0.0, 0.0) and target.yaw_rate == 0.0  # ... but only zeros
+    assert vehicle.pose.altitude_m < altitude - 0.3 and vehicle.mode == "AUTO.LAND"
+
+
 def test_an_exception_in_a_with_block_leaves_the_vehicle_holding(airborne):
     fc, vehicle = airborne
     with pytest.raises(RuntimeError):
