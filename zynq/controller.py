@@ -81,6 +81,7 @@ class ControllerConfig:
     descent_min_m_s: float = 0.4    # speed at H_L (PX4 lands at 0.7 m/s after `l:`)
     descent_max_m_s: float = 1.5
     land_altitude_m: float = 2.0    # H_L: just above where the rectangle leaves the view (1.75 m)
+    descent_floor_per_m: float = 1.8  # do not descend below H_L + this * (error - land window)
     # Clamps.
     max_xy_m_s: float = 2.0         # horizontal speed (norm)
     max_yaw_rate_deg_s: float = 60.0
@@ -112,7 +113,7 @@ class ControllerConfig:
                     "align_window_rad", "land_window_m", "land_window_rad",
                     "land_max_speed_m_s", "rate_filter_s", "land_window_relax_s", "lost_climb_ceiling_m",
                     "max_dt_s")
-        non_negative = ("lost_land_margin_m", "lost_land_s", "camera_forward_m", "camera_down_m", "ki_ratio", "integral_limit_m_s",
+        non_negative = ("descent_floor_per_m", "lost_land_margin_m", "lost_land_s", "camera_forward_m", "camera_down_m", "ki_ratio", "integral_limit_m_s",
                         "integral_zone_per_m", "align_window_per_m", "integral_zone_rad", "descent_min_m_s", "dwell_s", "land_dwell_s",
                         "lost_timeout_s", "lost_climb_m_s")
         for name in positive:
@@ -285,12 +286,18 @@ class LandingController:
         return (k1 * error.forward_m + ix, k1 * error.right_m + iy)
 
     def _descent_speed(self, altitude_m: float, error: PadError, window_m: float) -> float:
-        """Down speed: K2 * (h - H_L) + v_min, clamped, scaled down as the errors leave the window."""
+        """Down speed: K2 * (h - floor) + v_min, clamped, scaled down as the errors leave the window.
+
+        The floor is H_L, raised while the pad is off-centre: an offset e needs about
+        ``descent_floor_per_m * e`` more height to keep the whole pad in the shrinking view.
+        """
         cfg = self._config
-        above = altitude_m - cfg.land_altitude_m
+        floor = cfg.land_altitude_m + cfg.descent_floor_per_m * max(
+            0.0, error.distance_m - cfg.land_window_m)
+        above = altitude_m - floor
         if above <= 0.0:
-            # At H_L but not yet inside the land window: hold H_L (climb back gently if the
-            # descent overshot, since just below it the pad's rectangle leaves the view).
+            # At the floor: hold it (climb back gently if the descent overshot, since just
+            # below H_L the pad's rectangle leaves the view).
             return cfg.k2_z * above
         speed = min(cfg.k2_z * above + cfg.descent_min_m_s, cfg.descent_max_m_s)
         return speed * min(_taper(error.distance_m, window_m, cfg.descent_stop_factor),
@@ -332,8 +339,11 @@ class LandingController:
             self._lost_centred = (self._stage == DESCEND and last is not None
                                   and last.distance_m <= 2.0 * cfg.land_window_m
                                   and abs(last.heading_rad) <= 2.0 * cfg.land_window_rad)
-            logger.info("pad lost at t=%.2f s (stage %s, altitude %s): holding", t_s, self._stage,
-                        "unknown" if estimate is None else f"{estimate.altitude_m:.2f} m")
+            logger.info("pad lost at t=%.2f s (stage %s, altitude %s, last error %s): holding",
+                        t_s, self._stage,
+                        "unknown" if estimate is None else f"{estimate.altitude_m:.2f} m",
+                        "none" if last is None else
+                        f"{last.distance_m:.3f} m {last.heading_rad:+.3f} rad")
         self._error = None
         self._error_rate = (0.0, 0.0)
         # Lost just above H_L while nearly centred: the view is at its smallest and a little tilt

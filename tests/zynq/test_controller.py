@@ -355,3 +355,16 @@ def test_pad_lost_off_centre_or_high_up_does_not_land(case):
     _, t = descend_to(ctrl, t, 6.0, h, x_px=x_px)
     cmd, _ = run(ctrl, None, h, RAW.lost_timeout_s + 0.5, t)
     assert not cmd.land and cmd.vz_m_s < 0          # climbing to look for it
+
+
+def test_descent_floor_rises_with_the_offset_so_the_pad_stays_in_view():
+    h = HL + 0.25
+    ctrl, t = descending()
+    _, t = descend_to(ctrl, t, 6.0, h)
+    off_px = 0.25 * RAW.focal_px / h        # 0.25 m off: floor HL + 1.8 * 0.2 = HL + 0.36 > h
+    cmd, _ = run(ctrl, centred(h, x_px=off_px), h, 0.5, t)
+    assert cmd.vz_m_s < 0 and cmd.vy_m_s > 0   # climbs back a little while it corrects
+    ctrl, t = descending()
+    _, t = descend_to(ctrl, t, 6.0, h)
+    cmd, _ = run(ctrl, centred(h), h, 0.5, t)
+    assert cmd.vz_m_s > 0                      # centred: on down to H_L
