@@ -102,6 +102,10 @@ class CameraPose:
 
     @classmethod
     def of(cls, params: CameraParams, pose: Pose) -> "CameraPose":
+        values = (pose.north_m, pose.east_m, pose.down_m, pose.roll_rad, pose.pitch_rad,
+                  pose.yaw_rad)
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"the camera needs a finite pose, got {pose}")
         r_wb = pose.rotation_world_from_body()
         position = pose.position_ned + r_wb @ params.mount_body_m
         return cls((r_wb @ R_BODY_FROM_CAMERA).T, position)

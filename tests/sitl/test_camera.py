@@ -66,6 +66,13 @@ def test_tilt_moves_the_nadir_point_as_a_pinhole_does(roll_deg: float, pitch_deg
     assert truth.y_px == pytest.approx(640 * math.tan(p) / math.cos(r))
 
 
+def test_non_finite_pose_is_a_clear_error(clean_camera: Camera) -> None:
+    with pytest.raises(ValueError, match="finite pose"):
+        clean_camera.render(Pose.from_cli(math.nan, 0, 5, 0))
+    with pytest.raises(ValueError, match="finite pose"):
+        clean_camera.ground_truth(Pose.from_cli(0, 0, math.inf, 0))
+
+
 def test_out_of_view_and_behind_give_none(clean_camera: Camera) -> None:
     assert clean_camera.ground_truth(Pose.from_cli(40, 0, 5, 0)) is None
     assert clean_camera.ground_truth(Pose.from_cli(0, 0, 5, 0, roll_deg=180)) is None
