@@ -73,7 +73,8 @@ def main() -> int:
                            tau_xy_s=args.tau, drift_after_land=args.drift_after_land))
     wall = time.perf_counter() - wall
     ok = [f for f in flights if f.landed]
-    print(f"trials {len(flights)}  landed {len(ok)}  ({'detector' if args.detector else 'ground truth'}, "
+    source = "detector" if args.detector else "ground truth"
+    print(f"trials {len(flights)}  landed {len(ok)}  ({source}, "
           f"drift {args.drift} m/s{' also after l:' if args.drift_after_land else ''}, "
           f"vehicle lag {args.tau} s)")
     if ok:

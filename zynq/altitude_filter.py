@@ -51,7 +51,8 @@ class AltitudeFilterConfig:
         if self.step_confirm < 1:
             raise ValueError(f"step_confirm must be >= 1, got {self.step_confirm}")
         if not (0.0 < self.alpha <= 1.0 and 0.0 <= self.beta < 1.0):
-            raise ValueError(f"need 0 < alpha <= 1 and 0 <= beta < 1, got {self.alpha}, {self.beta}")
+            raise ValueError(f"need 0 < alpha <= 1 and 0 <= beta < 1, got {self.alpha}, "
+                             f"{self.beta}")
         if self.max_coast_s < 0:
             raise ValueError(f"max_coast_s must be >= 0, got {self.max_coast_s}")
 
@@ -64,7 +65,7 @@ class AltitudeEstimate:
 
 
 class AltitudeFilter:
-    """Feed it every reading (or None for none/dropout) with the DUT's time; it never reads a clock."""
+    """Feed it every reading (None: none or a dropout) with the DUT's time; it reads no clock."""
 
     def __init__(self, config: AltitudeFilterConfig = AltitudeFilterConfig()) -> None:
         self._config = config
@@ -80,7 +81,7 @@ class AltitudeFilter:
         self.rejected_count = 0            # readings dropped or gated out since reset, for logs
 
     def update(self, reading_m: float | None, t_s: float) -> AltitudeEstimate | None:
-        """The estimate at ``t_s`` after taking ``reading_m``; None while the altitude is unknown."""
+        """The estimate at ``t_s`` after ``reading_m``; None while the altitude is unknown."""
         cfg = self._config
         valid = (reading_m is not None and math.isfinite(reading_m)
                  and cfg.min_valid_m <= reading_m <= cfg.max_valid_m)
@@ -107,7 +108,8 @@ class AltitudeFilter:
             self._rejected.append(z)
             if (len(self._rejected) >= cfg.step_confirm
                     and max(self._rejected) - min(self._rejected) <= cfg.gate_m):
-                logger.info("altitude step to %.2f m confirmed by %d readings", z, len(self._rejected))
+                logger.info("altitude step to %.2f m confirmed by %d readings", z,
+                            len(self._rejected))
                 self._init(statistics.median(self._rejected), t_s)
                 return True
             logger.debug("altitude reading %.2f m gated out (predicted %.2f m)", z, predicted)

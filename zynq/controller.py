@@ -56,7 +56,7 @@ _HEADING_FLIP_RAD = math.radians(150.0)
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """Everything the landing controller needs; defaults are the tuned values (docs/controller.md)."""
+    """Everything the landing controller needs; the defaults are tuned (docs/controller.md)."""
 
     # Camera model (DESIGN.md: 1280x720, 90 deg HFOV, mount 0.5 m forward, 0.1 m down).
     focal_px: float = 640.0
@@ -97,7 +97,7 @@ class ControllerConfig:
     land_max_speed_m_s: float = 0.05  # ... and while the pad moves slower than this in the image
     rate_filter_s: float = 0.2      # time constant of that speed estimate
     land_dwell_s: float = 0.3       # all of these for this long (tilt can mask a passing drift)
-    land_window_relax_s: float = 4.0  # window and speed limit grow by themselves every this long at H_L
+    land_window_relax_s: float = 4.0  # both grow by 100 % every this long hovering at H_L
     # Pad lost.
     lost_timeout_s: float = 2.0     # hold this long, then abandon descent and climb
     lost_climb_m_s: float = 0.3
@@ -108,22 +108,25 @@ class ControllerConfig:
     altitude_filter: AltitudeFilterConfig = field(default_factory=AltitudeFilterConfig)
 
     def __post_init__(self) -> None:
-        positive = ("focal_px", "k1_xy", "k1_height_m_s", "k2_z", "k3_yaw", "descent_max_m_s", "land_altitude_m",
-                    "max_xy_m_s", "max_yaw_rate_deg_s", "max_accel_m_s2", "align_window_m",
-                    "align_window_rad", "land_window_m", "land_window_rad",
-                    "land_max_speed_m_s", "rate_filter_s", "land_window_relax_s", "lost_climb_ceiling_m",
-                    "max_dt_s")
-        non_negative = ("descent_floor_per_m", "lost_land_margin_m", "lost_land_s", "camera_forward_m", "camera_down_m", "ki_ratio", "integral_limit_m_s",
-                        "integral_zone_per_m", "align_window_per_m", "integral_zone_rad", "descent_min_m_s", "dwell_s", "land_dwell_s",
-                        "lost_timeout_s", "lost_climb_m_s")
+        positive = ("focal_px", "k1_xy", "k1_height_m_s", "k2_z", "k3_yaw", "descent_max_m_s",
+                    "land_altitude_m", "max_xy_m_s", "max_yaw_rate_deg_s", "max_accel_m_s2",
+                    "align_window_m", "align_window_rad", "land_window_m", "land_window_rad",
+                    "land_max_speed_m_s", "rate_filter_s", "land_window_relax_s",
+                    "lost_climb_ceiling_m", "max_dt_s")
+        non_negative = ("camera_forward_m", "camera_down_m", "ki_ratio", "integral_limit_m_s",
+                        "integral_zone_per_m", "integral_zone_rad", "descent_min_m_s",
+                        "descent_floor_per_m", "align_window_per_m", "dwell_s", "land_dwell_s",
+                        "lost_timeout_s", "lost_climb_m_s", "lost_land_margin_m", "lost_land_s")
         for name in positive:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"ControllerConfig.{name} must be a finite number > 0, got {value}")
+                raise ValueError(f"ControllerConfig.{name} must be a finite number > 0, "
+                                 f"got {value}")
         for name in non_negative:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"ControllerConfig.{name} must be a finite number >= 0, got {value}")
+                raise ValueError(f"ControllerConfig.{name} must be a finite number >= 0, "
+                                 f"got {value}")
         if self.altitude_reference not in ("camera", "body"):
             raise ValueError(f"altitude_reference must be 'camera' or 'body', "
                              f"got {self.altitude_reference!r}")
@@ -145,7 +148,7 @@ class ControlCommand:
 
 @dataclass(frozen=True)
 class PadError:
-    """Where the pad's centre is from the centre of mass (body FRD, metres) and the heading error."""
+    """Where the pad's centre is from the centre of mass (body FRD, metres), and the heading."""
 
     forward_m: float
     right_m: float
@@ -158,7 +161,7 @@ class PadError:
 
 def pad_error(measurement: PadMeasurement, camera_height_m: float,
               config: ControllerConfig) -> PadError:
-    """The image measurement in metres from the centre of mass, for a camera ``camera_height_m`` up."""
+    """The image measurement in metres from the centre of mass, camera ``camera_height_m`` up."""
     scale = camera_height_m / config.focal_px
     return PadError(forward_m=config.camera_forward_m - measurement.y_px * scale,
                     right_m=measurement.x_px * scale,
@@ -184,7 +187,7 @@ class LandingController:
 
     @property
     def last_error(self) -> PadError | None:
-        """The pad error of the last update (None while the pad is lost), for logs and the overlay."""
+        """The pad error of the last update (None while the pad is lost), for logs and overlay."""
         return self._error
 
     @property
@@ -286,7 +289,7 @@ class LandingController:
         return (k1 * error.forward_m + ix, k1 * error.right_m + iy)
 
     def _descent_speed(self, altitude_m: float, error: PadError, window_m: float) -> float:
-        """Down speed: K2 * (h - floor) + v_min, clamped, scaled down as the errors leave the window.
+        """Down speed: K2 * (h - floor) + v_min, clamped, scaled down as errors leave the window.
 
         The floor is H_L, raised while the pad is off-centre: an offset e needs about
         ``descent_floor_per_m * e`` more height to keep the whole pad in the shrinking view.
@@ -378,7 +381,8 @@ class LandingController:
         if self._t_last is None:
             dt = 0.0
         elif t_s < self._t_last:
-            logger.warning("time went back from %.3f to %.3f s; step counted as 0", self._t_last, t_s)
+            logger.warning("time went back from %.3f to %.3f s; step counted as 0",
+                           self._t_last, t_s)
             dt = 0.0
         else:
             dt = min(t_s - self._t_last, self._config.max_dt_s)

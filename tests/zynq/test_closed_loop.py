@@ -64,7 +64,8 @@ class LagVehicle:
         dn, de = self.drift.step(dt) if self.drift is not None else (0.0, 0.0)
         want = np.array([c * cmd.vx_m_s - s * cmd.vy_m_s + dn, s * cmd.vx_m_s + c * cmd.vy_m_s + de,
                          cmd.vz_m_s])
-        gains = np.array([1 - math.exp(-dt / self.tau_xy_s)] * 2 + [1 - math.exp(-dt / self.tau_z_s)])
+        gains = np.array([1 - math.exp(-dt / self.tau_xy_s)] * 2
+                         + [1 - math.exp(-dt / self.tau_z_s)])
         v_old = self.v_ned.copy()
         self.v_ned = v_old + gains * (want - v_old)
         accel = (self.v_ned - v_old) / dt
@@ -146,9 +147,10 @@ def fly(start: Pose, measure: Measure, rng: np.random.Generator,
         pose = vehicle.pose()
         seen = measure(pose) if rng.random() >= sensors.miss_p else None
         if seen is not None:
+            heading = seen.theta_rad + rng.normal(0, sensors.heading_sigma_rad)
             seen = PadMeasurement(seen.x_px + rng.normal(0, sensors.pixel_sigma),
                                   seen.y_px + rng.normal(0, sensors.pixel_sigma),
-                                  wrap_angle(seen.theta_rad + rng.normal(0, sensors.heading_sigma_rad)))
+                                  wrap_angle(heading))
         altitude: float | None = round(
             rangefinder_m(pose, mount) + rng.normal(0, sensors.altitude_sigma_m), 2)
         u = rng.random()

@@ -1,4 +1,4 @@
-"""The landing controller's laws, clamps, windows, stages and sign conventions, one update at a time."""
+"""The landing controller's laws, clamps, windows, stages and signs, one update at a time."""
 
 from __future__ import annotations
 
@@ -167,7 +167,8 @@ def test_leaving_the_window_restarts_the_dwell():
     assert ctrl.stage == "descend"
 
 
-def descending(cfg: ControllerConfig = RAW, altitude: float = 6.0) -> tuple[LandingController, float]:
+def descending(cfg: ControllerConfig = RAW,
+               altitude: float = 6.0) -> tuple[LandingController, float]:
     ctrl = LandingController(cfg)
     _, t = run(ctrl, centred(altitude, cfg), altitude, cfg.dwell_s + 2 * DT)
     assert ctrl.stage == "descend"
@@ -329,7 +330,8 @@ def test_time_going_back_is_tolerated_and_non_finite_time_rejected():
 
 
 @pytest.mark.parametrize("kwargs", [
-    {"k1_xy": 0.0}, {"k1_height_m_s": -1.0}, {"land_max_speed_m_s": 0.0}, {"focal_px": -1.0}, {"dwell_s": -0.1}, {"altitude_reference": "sea"},
+    {"k1_xy": 0.0}, {"k1_height_m_s": -1.0}, {"land_max_speed_m_s": 0.0}, {"focal_px": -1.0},
+    {"dwell_s": -0.1}, {"altitude_reference": "sea"},
     {"descent_min_m_s": 2.0, "descent_max_m_s": 1.0}, {"descent_stop_factor": 1.0},
     {"land_altitude_m": float("nan")},
 ])
