@@ -36,6 +36,9 @@ def _add_rig_arguments(parser: argparse.ArgumentParser) -> None:
                        help="simulated time, as fast as the machine allows (default with builtin)")
     clock.add_argument("--realtime", dest="lockstep", action="store_false",
                        help="wall-clock time (default with an external autopilot)")
+    rig.add_argument("--drift", type=float, default=None, metavar="M_S",
+                     help="estimator drift of the built-in vehicle, m/s (1 sigma; its default "
+                          "is in docs/vehicle.md)")
     rig.add_argument("--clean", action="store_true",
                      help="a plain world: no ground texture noise, distractors or sensor noise")
 
@@ -44,7 +47,8 @@ def _rig_config(args: argparse.Namespace):
     from companion.rig import RigConfig
 
     return RigConfig(fc=args.fc, fc_backend=args.fc_backend, autopilot=args.autopilot,
-                     dut=args.dut, lockstep=args.lockstep, clean=args.clean)
+                     dut=args.dut, lockstep=args.lockstep, clean=args.clean,
+                     drift_m_s=args.drift)
 
 
 def _register_land(subparsers: argparse._SubParsersAction) -> None:

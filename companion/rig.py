@@ -18,7 +18,7 @@ import logging
 import threading
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 from companion.clock import Clock, LockstepClock, WallClock
@@ -49,6 +49,7 @@ class RigConfig:
     lockstep: bool | None = None  # None: lockstep with the built-in vehicle, real time otherwise
     clean: bool = False           # world without noise and clutter
     frame_rate_hz: float = 25.0
+    drift_m_s: float | None = None  # built-in vehicle's estimator drift (1 sigma); None: default
 
     def __post_init__(self) -> None:
         if self.autopilot not in ("px4", "ardupilot"):
@@ -56,6 +57,8 @@ class RigConfig:
         if self.lockstep and self.fc != BUILTIN:
             raise ValueError("--lockstep needs the built-in vehicle (--fc builtin); an external "
                              "autopilot runs on its own clock")
+        if self.drift_m_s is not None and not 0.0 <= self.drift_m_s <= 2.0:
+            raise ValueError(f"drift must be within 0..2 m/s, got {self.drift_m_s}")
         if not 1.0 <= self.frame_rate_hz <= 120.0:
             raise ValueError(f"frame rate must be within 1..120 Hz, got {self.frame_rate_hz}")
 
@@ -92,6 +95,7 @@ def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
     with ExitStack() as stack:
         vehicle = None
         if config.fc == BUILTIN:
+            from sitl.vehicle.params import VehicleParams
             from sitl.vehicle.vehicle import SimulatedVehicle
 
             holder: list[SimulatedVehicle] = []
@@ -100,7 +104,10 @@ def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
             fc = open_flight_controller("udpin://127.0.0.1:0", clock,
                                         backend=config.fc_backend)
             stack.callback(fc.close)
-            vehicle = SimulatedVehicle(autopilot=config.autopilot,
+            params = VehicleParams()
+            if config.drift_m_s is not None:
+                params = replace(params, velocity_drift_sigma_mps=config.drift_m_s)
+            vehicle = SimulatedVehicle(params, autopilot=config.autopilot,
                                        mavlink_url=f"udpout:127.0.0.1:{fc.local_port}",
                                        seed=int(vehicle_seed.integers(2**31)))
             holder.append(vehicle)
