@@ -170,6 +170,7 @@ class Firmware:
         if self._state is FirmwareState.IDLE:
             logger.info("T111: landing started")
             self._controller.reset()
+            getattr(self._detector, "reset", lambda: None)()  # stateful detectors start afresh
             self._state = FirmwareState.WAIT_FRAME
         return encode(TriggerAck(True))
 

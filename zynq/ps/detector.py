@@ -1,4 +1,11 @@
-"""The DUT's detector: PL pipeline, then the PS classification, as one :class:`PadDetector`."""
+"""The DUT's detector: PL pipeline, then the PS classification, as one :class:`PadDetector`.
+
+The full pad (square + rectangle, with or without the ring) is tried first. Below about 1.75 m
+the rectangle leaves the image; the square alone then gives the pad (:mod:`zynq.ps.square`),
+but only while a recent heading is known to resolve its 90-degree symmetry: the detector keeps
+the last reported heading (full pad or square-only), forgets it after ``max_gap_frames`` frames
+without the pad, and :meth:`MarkerDetector.reset` (the firmware calls it on ``T111``) clears it.
+"""
 
 from __future__ import annotations
 
@@ -12,40 +19,79 @@ from zynq.pl.fast import FastPipeline
 from zynq.pl.pipeline import Pipeline, PLResult
 from zynq.ps.classify import PadClassifier, PadMatch
 from zynq.ps.geometry import PadGeometry
+from zynq.ps.square import SquareFinder, SquareMatch, SquareParams
 
 logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True, slots=True)
 class Detection:
-    """Everything one frame gave: the PL output and the chosen figures (None: no pad)."""
+    """Everything one frame gave: the PL output and the chosen figures (None: no pad).
+
+    ``match`` is the full pad; ``square_match`` the square-only one (only when ``match`` is None).
+    """
 
     pl: PLResult
     match: PadMatch | None
     ring_px: int
     square_px: int
+    square_match: SquareMatch | None = None
 
     @property
     def measurement(self) -> PadMeasurement | None:
-        if self.match is None:
+        found = self.match or self.square_match
+        if found is None:
             return None
-        return PadMeasurement(self.match.x_px, self.match.y_px, self.match.theta_rad)
+        return PadMeasurement(found.x_px, found.y_px, found.theta_rad)
 
 
 class MarkerDetector:
-    """Satisfies :class:`zynq.measurement.PadDetector`; the fast PL path unless told otherwise."""
+    """Satisfies :class:`zynq.measurement.PadDetector`; the fast PL path unless told otherwise.
+
+    ``max_gap_frames``: frames without the pad after which the heading prior is forgotten and the
+    square-only mode waits for the full pad again (at 20 frames/s and the controller's 60 deg/s
+    yaw limit, 10 frames turn at most 30 degrees, below the 45 degrees of ambiguity).
+    """
 
     def __init__(self, pipeline: Pipeline | None = None,
-                 geometry: PadGeometry | None = None) -> None:
+                 geometry: PadGeometry | None = None,
+                 square_params: SquareParams | None = None, max_gap_frames: int = 10) -> None:
+        if max_gap_frames < 0:
+            raise ValueError(f"max_gap_frames must be >= 0, got {max_gap_frames}")
         self.pipeline = pipeline or FastPipeline()
         self.classifier = PadClassifier(geometry)
+        self.square_finder = SquareFinder(self.classifier.geometry, square_params)
+        self.max_gap_frames = max_gap_frames
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the heading prior (a fresh landing): square-only needs a full pad first."""
+        self._prior_theta: float | None = None
+        self._missed = 0
+
+    @property
+    def prior_heading_rad(self) -> float | None:
+        """The heading that resolves the square's symmetry, or None (square-only disabled)."""
+        return self._prior_theta
 
     def detect(self, frame: np.ndarray, ring_px: int, square_px: int) -> Detection:
         pl = self.pipeline.run(frame)
         height, width = frame.shape[:2]
         match = self.classifier.match(pl.table, ring_px, square_px, (width, height))
-        logger.log(5, "%d objects, pad %s", len(pl.table), "found" if match else "not found")
-        return Detection(pl, match, ring_px, square_px)
+        square = None
+        if match is None and self._prior_theta is not None:
+            square = self.square_finder.match(pl.table, pl.binary, frame, square_px,
+                                              self._prior_theta)
+        found = match or square
+        if found is not None:
+            self._prior_theta, self._missed = found.theta_rad, 0
+        else:
+            self._missed += 1
+            if self._missed > self.max_gap_frames:
+                self._prior_theta = None
+        logger.log(5, "%d objects, pad %s", len(pl.table),
+                   "found" if match else "square only" if square else "not found")
+        return Detection(pl, match, ring_px, square_px, square)
 
     def measure(self, frame: np.ndarray, ring_px: int, square_px: int) -> PadMeasurement | None:
         return self.detect(frame, ring_px, square_px).measurement
