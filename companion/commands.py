@@ -41,14 +41,43 @@ def _add_rig_arguments(parser: argparse.ArgumentParser) -> None:
                           "is in docs/vehicle.md)")
     rig.add_argument("--clean", action="store_true",
                      help="a plain world: no ground texture noise, distractors or sensor noise")
+    sitl = parser.add_argument_group(
+        "SITL started by the companion (one per trial and campaign worker; docs/real_autopilots.md)")
+    launch = sitl.add_mutually_exclusive_group()
+    launch.add_argument("--px4", metavar="PATH",
+                        help="start PX4 SITL (SIH quadrotor, headless) from this PX4-Autopilot "
+                             "checkout, built with `make px4_sitl_default`")
+    launch.add_argument("--ardupilot", metavar="PATH",
+                        help="start this arducopter SITL binary (quad, downward rangefinder)")
+    launch.add_argument("--sitl-process", action="store_true",
+                        help="start the built-in vehicle in its own process and fly it like an "
+                             "external SITL (world from telemetry)")
+    sitl.add_argument("--speed-factor", type=float, default=1.0, metavar="N",
+                      help="simulated seconds per wall second of the started SITL (default 1)")
+    real = parser.add_argument_group("real hardware")
+    real.add_argument("--camera", metavar="DEVICE|FILE",
+                      help="frames from this camera (OpenCV source: /dev/video0, an index, a "
+                           "video file) instead of the renderer")
+    real.add_argument("--signing-key", metavar="HEX|FILE",
+                      help="MAVLink 2 signing key (64 hex digits, or a file holding them or 32 "
+                           "raw bytes); signs what we send, drops unsigned messages")
+    real.add_argument("--i-understand-this-flies", action="store_true",
+                      help="allow arming an autopilot this command did not start (--fc URL): "
+                           "it may be a real vehicle")
 
 
 def _rig_config(args: argparse.Namespace):
     from companion.rig import RigConfig
 
+    launch, path = ("px4", args.px4) if args.px4 else (
+        ("ardupilot", args.ardupilot) if args.ardupilot else (
+            ("builtin", None) if args.sitl_process else (None, None)))
     return RigConfig(fc=args.fc, fc_backend=args.fc_backend, autopilot=args.autopilot,
                      dut=args.dut, lockstep=args.lockstep, clean=args.clean,
-                     drift_m_s=args.drift)
+                     drift_m_s=args.drift, launch=launch, launch_path=path,
+                     speed_factor=args.speed_factor, camera=args.camera,
+                     signing_key=args.signing_key,
+                     i_understand_this_flies=args.i_understand_this_flies)
 
 
 def _register_land(subparsers: argparse._SubParsersAction) -> None:

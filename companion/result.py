@@ -52,6 +52,7 @@ class LandingResult:
     wall_s: float = 0.0
     frame_to_setpoint_ms: list[float] = field(default_factory=list)
     setpoint_to_mavlink_ms: list[float] = field(default_factory=list)
+    telemetry_age_ms: list[float] = field(default_factory=list)  # world from telemetry only
     trajectory: list[TrajectorySample] = field(default_factory=list)
 
     @property
@@ -72,6 +73,7 @@ class LandingResult:
             "latency_ms": {
                 "frame_to_setpoint": latency_stats(self.frame_to_setpoint_ms),
                 "setpoint_to_mavlink": latency_stats(self.setpoint_to_mavlink_ms),
+                "telemetry_age": latency_stats(self.telemetry_age_ms),
             },
             "sim_s": _rounded(self.sim_s),
             "wall_s": _rounded(self.wall_s),

@@ -7,7 +7,13 @@ options), so ``land`` and ``campaign`` differ only in how many trials they fly:
   MAVLink UDP endpoint on loopback (an ephemeral port); in lockstep the clock's sleep steps it.
   Camera and rangefinder read its true pose.
 - ``fc=URL``: an external autopilot (PX4/ArduPilot SITL, a real flight controller) on the wall
-  clock; camera and rangefinder follow the pose its telemetry reports.
+  clock; camera and rangefinder follow the pose its telemetry reports. The pad sits at the
+  origin of the autopilot's local frame (PX4: where the EKF started, i.e. home). Arming it
+  needs ``i_understand_this_flies`` (``--i-understand-this-flies``): it may be a real vehicle.
+- ``launch="px4"|"ardupilot"|"builtin"``: a SITL this rig starts (``--px4 PATH``,
+  ``--ardupilot PATH``, ``--sitl-process``) and stops again, on the wall clock times
+  ``speed_factor``; otherwise as ``fc=URL`` (see companion/launch).
+- ``camera``: frames from a real camera (OpenCV source) instead of the renderer.
 - ``dut="twin"``: the twin in this process (synchronous, deterministic); ``"twin-pty"``: the twin
   in its own process behind a real pseudo-terminal pair; anything else: a serial URL of a board.
 """
@@ -29,7 +35,9 @@ from sitl.pose import Pose
 from sitl.rangefinder import Rangefinder
 
 if TYPE_CHECKING:
+    from companion.camera_source import CaptureCamera
     from companion.dut_link import TwinProcess
+    from companion.launch import Launcher
     from sitl.vehicle.vehicle import SimulatedVehicle
 
 log = logging.getLogger(__name__)
@@ -50,21 +58,43 @@ class RigConfig:
     clean: bool = False           # world without noise and clutter
     frame_rate_hz: float = 25.0
     drift_m_s: float | None = None  # built-in vehicle's estimator drift (1 sigma); None: default
+    launch: str | None = None     # "px4" | "ardupilot" | "builtin": a SITL the rig starts
+    launch_path: str | None = None  # PX4 checkout or arducopter binary
+    speed_factor: float = 1.0     # of a launched SITL
+    camera: str | None = None     # OpenCV capture source: frames from a real camera
+    signing_key: str | None = None  # MAVLink 2 signing key: 64 hex digits or a file
+    i_understand_this_flies: bool = False  # consent to arm an autopilot we did not start
 
     def __post_init__(self) -> None:
         if self.autopilot not in ("px4", "ardupilot"):
             raise ValueError(f"autopilot must be px4 or ardupilot, got {self.autopilot!r}")
-        if self.lockstep and self.fc != BUILTIN:
+        if self.launch is not None and self.fc != BUILTIN:
+            raise ValueError("--px4/--ardupilot/--sitl-process start their own autopilot; "
+                             f"leave --fc at builtin (got {self.fc})")
+        if self.lockstep and not self.in_process:
             raise ValueError("--lockstep needs the built-in vehicle (--fc builtin); an external "
                              "autopilot runs on its own clock")
+        if self.speed_factor != 1.0 and self.launch is None:
+            raise ValueError("--speed-factor applies to a SITL the companion starts "
+                             "(--px4, --ardupilot, --sitl-process)")
+        if self.fc != BUILTIN and not self.i_understand_this_flies:
+            raise ValueError(f"refusing to arm the autopilot on {self.fc}: it was not started "
+                             "by this command and may be a real vehicle; pass "
+                             "--i-understand-this-flies to fly it (geofence and speed limits "
+                             "stay on)")
         if self.drift_m_s is not None and not 0.0 <= self.drift_m_s <= 2.0:
             raise ValueError(f"drift must be within 0..2 m/s, got {self.drift_m_s}")
         if not 1.0 <= self.frame_rate_hz <= 120.0:
             raise ValueError(f"frame rate must be within 1..120 Hz, got {self.frame_rate_hz}")
 
     @property
+    def in_process(self) -> bool:
+        """The built-in vehicle in this process: the world may read its true pose."""
+        return self.fc == BUILTIN and self.launch is None
+
+    @property
     def is_lockstep(self) -> bool:
-        return self.fc == BUILTIN if self.lockstep is None else self.lockstep
+        return self.in_process if self.lockstep is None else self.lockstep
 
 
 @dataclass
@@ -77,6 +107,8 @@ class Rig:
     rangefinder: Rangefinder
     vehicle: "SimulatedVehicle | None"     # the built-in vehicle, when it is in this process
     twin_process: "TwinProcess | None" = None  # the twin's own process (twin-pty): fault tests
+    launcher: "Launcher | None" = None     # the SITL this rig started
+    capture: "CaptureCamera | None" = None  # a real camera, when frames come from one
 
     def pose(self) -> Pose | None:
         """The pose the world is rendered from: the truth in-process, else telemetry."""
@@ -92,14 +124,25 @@ def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
     import numpy as np
 
     world_rng, range_rng, vehicle_seed = np.random.default_rng([seed, 1]).spawn(3)
+    fc_options = _fc_options(config)
     with ExitStack() as stack:
-        vehicle = None
-        if config.fc == BUILTIN:
+        vehicle = launcher = None
+        if config.launch is not None:
+            from companion.launch import make_launcher
+
+            launcher = stack.enter_context(make_launcher(
+                config.launch, config.launch_path, autopilot=config.autopilot,
+                speed_factor=config.speed_factor, seed=int(vehicle_seed.integers(2**31))))
+            clock: Clock = WallClock(config.speed_factor)
+            fc = open_flight_controller(launcher.fc_url, clock, backend=config.fc_backend,
+                                        **fc_options)
+            stack.callback(fc.close)
+        elif config.fc == BUILTIN:
             from sitl.vehicle.params import VehicleParams
             from sitl.vehicle.vehicle import SimulatedVehicle
 
             holder: list[SimulatedVehicle] = []
-            clock: Clock = (LockstepClock(lambda dt: holder[0].advance(dt), LOCKSTEP_TICK_S)
+            clock = (LockstepClock(lambda dt: holder[0].advance(dt), LOCKSTEP_TICK_S)
                             if config.is_lockstep else WallClock())
             fc = open_flight_controller("udpin://127.0.0.1:0", clock,
                                         backend=config.fc_backend)
@@ -116,14 +159,32 @@ def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
                 _run_in_background(stack, vehicle)
         else:
             clock = WallClock()
-            fc = open_flight_controller(config.fc, clock, backend=config.fc_backend)
+            fc = open_flight_controller(config.fc, clock, backend=config.fc_backend,
+                                        **fc_options)
             stack.callback(fc.close)
 
         world = World(WorldParams.clean() if config.clean else WorldParams(), seed=world_rng)
         camera = Camera(CameraParams(), world)
         rangefinder = Rangefinder(seed=range_rng)
         dut, twin_process = _open_dut(config, stack)
-        yield Rig(config, clock, fc, dut, camera, rangefinder, vehicle, twin_process)
+        capture = None
+        if config.camera is not None:
+            from companion.camera_source import CaptureCamera
+
+            capture = stack.enter_context(CaptureCamera(config.camera))
+        yield Rig(config, clock, fc, dut, camera, rangefinder, vehicle, twin_process, launcher,
+                  capture)
+
+
+def _fc_options(config: RigConfig) -> dict:
+    """Backend options the rig's configuration asks for (MAVLink 2 signing)."""
+    if config.signing_key is None:
+        return {}
+    if config.fc_backend != "pymavlink":
+        raise ValueError("MAVLink 2 signing (--signing-key) needs --fc-backend pymavlink")
+    from companion.signing import load_signing_key
+
+    return {"signing_key": load_signing_key(config.signing_key)}
 
 
 def _run_in_background(stack: ExitStack, vehicle) -> None:

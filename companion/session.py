@@ -17,17 +17,19 @@ from dataclasses import dataclass, field
 
 from companion.campaign.starts import StartPose
 from companion.dut_link import DutLinkError, DutReply
-from companion.fc import FlightControllerError
+from companion.fc import FlightControllerError, Telemetry
 from companion.result import (CRASH, FAILURE, GEOFENCE, LINK_LOST, PAD_LOST, SUCCESS, TIMEOUT,
                               LandingResult, TrajectorySample)
 from companion.rig import Rig, RigConfig, open_rig
 from companion.safety import (SafetyConfig, Setpoint, SetpointWatchdog, WatchdogState, clamp,
                               geofence_violation)
 from sitl.pose import Pose, wrap_angle
+from sitl.rangefinder import Rangefinder
 
 log = logging.getLogger(__name__)
 
 Progress = Callable[[str], None]
+DISTANCE_FRESH_S = 0.5  # a DISTANCE_SENSOR older than this: the autopilot stopped publishing it
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,6 +41,18 @@ class SessionConfig:
     touchdown_timeout_s: float = 30.0
     crash_speed_m_s: float = 2.5   # vertical speed at touchdown above this is a crash
     trajectory_every_s: float = 0.2
+
+
+def dut_altitude_m(telemetry: Telemetry | None, pose: Pose, rangefinder: Rangefinder,
+                   now: float, fresh_s: float = DISTANCE_FRESH_S) -> float | None:
+    """The altitude to tell the DUT: the autopilot's own DISTANCE_SENSOR when it publishes one
+    (a reading within ``fresh_s``; None while that reading is invalid), else the simulated
+    rangefinder at ``pose`` (the true pose in-process, the reported one otherwise).
+    ``telemetry`` is None with the built-in vehicle in this process."""
+    if (telemetry is not None and telemetry.distance_time_s is not None
+            and now - telemetry.distance_time_s <= fresh_s):
+        return telemetry.distance_m
+    return rangefinder.measure(pose)
 
 
 def fly_trial(rig_config: RigConfig, start: StartPose, *, seed: int = 0,
@@ -118,6 +132,7 @@ class LandingSession:
         pad_seen_s = trigger_s
         next_sample = trigger_s
         while True:
+            rig.fc.poll()  # drain telemetry: with an external autopilot the pose comes from it
             now = clock.now()
             pose = rig.pose()
             if pose is None:
@@ -129,8 +144,8 @@ class LandingSession:
                 return TIMEOUT
             if geofence_violation(pose, safety, *self._pad_position()):
                 return GEOFENCE
-            if rig.camera.ground_truth(pose) is not None:
-                pad_seen_s = now
+            if rig.capture is not None or rig.camera.ground_truth(pose) is not None:
+                pad_seen_s = now  # a real camera: only the DUT knows whether the pad is seen
             elif now - pad_seen_s > cfg.pad_lost_s:
                 return PAD_LOST
             reply = self._exchange(pose, now)
@@ -160,10 +175,18 @@ class LandingSession:
 
     def _exchange(self, pose: Pose, now: float) -> DutReply | None:
         rig = self.rig
-        distance = rig.rangefinder.measure(pose)
+        telemetry = None if rig.vehicle is not None else rig.fc.telemetry
+        distance = dut_altitude_m(telemetry, pose, rig.rangefinder, now)
         if distance is not None:
             self._altitude_m = distance
-        frame = rig.camera.render_gray(pose)
+        if rig.capture is not None:
+            frame = rig.capture.read_gray()
+        else:
+            if telemetry is not None and telemetry.pose_time_s is not None:
+                # World from telemetry: how old the pose is that this frame is rendered from.
+                age_s = (now - telemetry.pose_time_s) / rig.config.speed_factor
+                self._result.telemetry_age_ms.append(age_s * 1e3)
+            frame = rig.camera.render_gray(pose)
         try:
             if rig.config.is_lockstep:
                 return rig.dut.exchange(frame, now, self._altitude_m)
@@ -220,6 +243,7 @@ class LandingSession:
         clock = self.rig.clock
         end = clock.now() + seconds
         while clock.now() < end:
+            self.rig.fc.poll()
             self.rig.fc.send_velocity_body(0.0, 0.0, 0.0, 0.0)
             clock.sleep(0.05)
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import math
 import numbers
+import time
 from typing import Mapping
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -44,6 +45,24 @@ _RESULT_TEXT = {
 _IN_PROGRESS_LIMIT_S = 30.0  # an autopilot that keeps saying IN_PROGRESS does not hold us forever
 _NON_AUTOPILOT_TYPES = {mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
                         mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_CAMERA}
+
+
+_SIGNING_EPOCH_S = 1420070400  # MAVLink 2 signing timestamps count from 2015-01-01 UTC
+
+
+def setup_signing(mav: mavlink.MAVLink, key: bytes, link_id: int = 0) -> None:
+    """Sign everything ``mav`` sends with ``key`` and drop what arrives unsigned or signed
+    with another key (it parses as BAD_DATA): with a key, only the key holder is heard."""
+    if not isinstance(key, bytes) or len(key) != 32:
+        raise ValueError("a MAVLink 2 signing key is 32 bytes")
+    if not 0 <= link_id <= 255:
+        raise ValueError(f"signing link id must be 0..255, got {link_id}")
+    mav.signing.secret_key = key
+    mav.signing.link_id = link_id
+    mav.signing.sign_outgoing = True
+    mav.signing.allow_unsigned_callback = None
+    # Units of 10 us; must only grow, so start from the wall clock as MAVLink 2 asks.
+    mav.signing.timestamp = int((time.time() - _SIGNING_EPOCH_S) * 1e5)
 
 
 def _enum_name(enum: str, value: int, prefix: str) -> str:
@@ -86,7 +105,9 @@ class PymavlinkFlightController(FlightController):
                  speed_tolerance_m_s: float = 0.3,
                  altitude_tolerance_m: float = 0.3,
                  stream_rates_hz: Mapping[str, float] | None = None,
-                 fail_safe_action: str = "hold") -> None:
+                 fail_safe_action: str = "hold",
+                 signing_key: bytes | None = None,
+                 signing_link_id: int = 0) -> None:
         super().__init__(clock, poll_interval_s)
         _require_finite(True, setpoint_rate_hz=setpoint_rate_hz,
                         setpoint_timeout_s=setpoint_timeout_s,
@@ -109,6 +130,8 @@ class PymavlinkFlightController(FlightController):
         self._name = name
         self._mav = mavlink.MAVLink(transport, source_system, source_component)
         self._mav.robust_parsing = True  # corrupt bytes become BAD_DATA, never an exception
+        if signing_key is not None:
+            setup_signing(self._mav, signing_key, signing_link_id)
         self._wanted_system = target_system
         self._wanted_component = target_component
         self._setpoint_rate_hz = setpoint_rate_hz
@@ -175,6 +198,7 @@ class PymavlinkFlightController(FlightController):
             return self._mav  # a byte stream: packets may span reads
         parser = mavlink.MAVLink(None, self._mav.srcSystem, self._mav.srcComponent)
         parser.robust_parsing = True
+        parser.signing = self._mav.signing  # one replay window and key for the whole link
         return parser
 
     def _handle(self, msg: mavlink.MAVLink_message, now: float) -> None:
