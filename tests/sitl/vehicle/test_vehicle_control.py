@@ -8,6 +8,7 @@ import pytest
 
 from sitl.pose import Pose
 from sitl.vehicle import SimulatedVehicle, VehicleParams
+from sitl.vehicle.params import PX4_SIH_DRIFT_MPS
 from sitl.vehicle.setpoints import FRAME_BODY_NED, FRAME_LOCAL_NED, resolve_target
 
 VELOCITY_AND_YAW_RATE = 0b0000_0101_1100_0111
@@ -112,12 +113,20 @@ def test_gusts_and_drift_are_seeded(seed):
 def test_estimator_drift_moves_the_vehicle_under_zero_velocity_commands():
     drifts = []
     for seed in range(3):
-        v = hovering(VehicleParams(), seed=seed)
+        v = hovering(VehicleParams(velocity_drift_sigma_mps=PX4_SIH_DRIFT_MPS), seed=seed)
         start = v.pose
         fly_velocity(v, 10.0, (0.0, 0.0, 0.0))
         drifts.append(math.hypot(v.pose.north_m - start.north_m, v.pose.east_m - start.east_m))
-    # DESIGN: PX4 drifts 0.5-1.5 m over seconds; ours is a random process of that size.
+    # DESIGN: PX4 drifts 0.5-1.5 m over seconds; the SIH preset is a random process of that size.
     assert 0.2 < max(drifts) < 3.0
+
+
+def test_default_drift_is_smaller_but_not_zero():
+    v = hovering(VehicleParams(), seed=0)
+    start = v.pose
+    fly_velocity(v, 10.0, (0.0, 0.0, 0.0))
+    drift = math.hypot(v.pose.north_m - start.north_m, v.pose.east_m - start.east_m)
+    assert 0.005 < drift < 0.5
 
 
 def test_reset_puts_the_vehicle_back_on_the_ground_disarmed_at_the_new_home():
