@@ -16,7 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from companion.campaign.starts import StartPose
-from companion.dut_link import DutLinkError, DutReply
+from companion.dut_link import DutLinkError, DutReply, DutTimeoutError
 from companion.fc import FlightControllerError, Telemetry
 from companion.result import (CRASH, FAILURE, GEOFENCE, LINK_LOST, PAD_LOST, SUCCESS, TIMEOUT,
                               LandingResult, TrajectorySample)
@@ -41,6 +41,7 @@ class SessionConfig:
     touchdown_timeout_s: float = 30.0
     crash_speed_m_s: float = 2.5   # vertical speed at touchdown above this is a crash
     trajectory_every_s: float = 0.2
+    silent_dut_timeout_s: float = 0.05  # wall wait per frame once the DUT has stopped answering
 
 
 def dut_altitude_m(telemetry: Telemetry | None, pose: Pose, rangefinder: Rangefinder,
@@ -75,6 +76,7 @@ class LandingSession:
         self.config = config
         self._progress = progress or (lambda status: None)
         self._altitude_m = 0.0   # last valid range reading, what `a:` is answered with
+        self._dut_silent = False  # the last exchange timed out: do not wait long again
         self._result = LandingResult(outcome=FAILURE)
         self._t0 = 0.0
 
@@ -189,12 +191,22 @@ class LandingSession:
             frame = rig.camera.render_gray(pose)
         try:
             if rig.config.is_lockstep:
-                return rig.dut.exchange(frame, now, self._altitude_m)
-            replies = rig.dut.push(frame, now, self._altitude_m)
-            return replies[-1] if replies else None
+                timeout = self.config.silent_dut_timeout_s if self._dut_silent else None
+                reply = rig.dut.exchange(frame, now, self._altitude_m, timeout_s=timeout)
+            else:
+                replies = rig.dut.push(frame, now, self._altitude_m)
+                reply = replies[-1] if replies else None
+        except DutTimeoutError as exc:
+            # A dead DUT would otherwise cost the full timeout on every frame until the
+            # watchdog aborts; one long wait is enough to tell a hiccup from a dead link.
+            self._dut_silent = True
+            log.debug("no DUT reply: %s", exc)
+            return None
         except DutLinkError as exc:
             log.debug("no DUT reply: %s", exc)
             return None
+        self._dut_silent = False
+        return reply
 
     def _touch_down(self, trigger_s: float) -> None:
         rig, result = self.rig, self._result
