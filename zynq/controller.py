@@ -66,7 +66,7 @@ class ControllerConfig:
     # "body": the altitude is the centre of mass's, the camera is camera_down_m lower.
     altitude_reference: Literal["camera", "body"] = "camera"
     # Gains, named as in the paper.
-    k1_xy: float = 1.2              # 1/s: horizontal speed per metre of error, at most ...
+    k1_xy: float = 1.8              # 1/s: horizontal speed per metre of error, at most ...
     k1_height_m_s: float = 2.5      # ... and at most this / camera height (tilt coupling, below)
     k2_z: float = 0.5               # 1/s: descent speed per metre above H_L
     k3_yaw: float = 1.5             # 1/s: yaw rate (rad/s) per radian of heading error
@@ -78,9 +78,15 @@ class ControllerConfig:
     integral_zone_per_m: float = 0.15  # integrate within this * camera height of the pad ...
     integral_zone_rad: float = 0.2  # ... and this close to the heading (no windup while turning)
     # Descent profile.
-    descent_min_m_s: float = 0.4    # speed at H_L (PX4 lands at 0.7 m/s after `l:`)
+    descent_min_m_s: float = 0.3    # speed at H_L (PX4 lands at 0.7 m/s after `l:`)
     descent_max_m_s: float = 1.5
-    land_altitude_m: float = 2.0    # H_L: just above where the rectangle leaves the view (1.75 m)
+    # H_L (camera height): above where the square leaves the view (0.66 m when centred; the
+    # detector's square-only mode takes over from the full pad below 1.75 m).
+    land_altitude_m: float = 0.9
+    # `land` is allowed from this far above H_L on, while still descending: the autopilot's land
+    # does not care about the vertical speed, and braking at H_L first would overshoot it by
+    # about 0.2 m (command rate limit plus the vehicle's lag), below where the square is seen.
+    land_zone_m: float = 0.25
     descent_floor_per_m: float = 1.8  # do not descend below H_L + this * (error - land window)
     # Clamps.
     max_xy_m_s: float = 2.0         # horizontal speed (norm)
@@ -116,6 +122,7 @@ class ControllerConfig:
         non_negative = ("camera_forward_m", "camera_down_m", "ki_ratio", "integral_limit_m_s",
                         "integral_zone_per_m", "integral_zone_rad", "descent_min_m_s",
                         "descent_floor_per_m", "align_window_per_m", "dwell_s", "land_dwell_s",
+                        "land_zone_m",
                         "lost_timeout_s", "lost_climb_m_s", "lost_land_margin_m", "lost_land_s")
         for name in positive:
             value = getattr(self, name)
@@ -259,7 +266,7 @@ class LandingController:
         # Reaching H_L (on a fresh reading only, never on a coasted altitude) is latched: the
         # vehicle then holds about H_L, and noise around it must not restart the land dwell.
         if (self._at_h_l_since is None and estimate.measured
-                and estimate.altitude_m <= cfg.land_altitude_m):
+                and estimate.altitude_m <= cfg.land_altitude_m + cfg.land_zone_m):
             self._at_h_l_since = t_s
         relax = self._land_relax(t_s)
         at_rest = (self._at_h_l_since is not None
@@ -300,9 +307,13 @@ class LandingController:
         above = altitude_m - floor
         if above <= 0.0:
             # At the floor: hold it (climb back gently if the descent overshot, since just
-            # below H_L the pad's rectangle leaves the view).
+            # below H_L the pad's square leaves the view).
             return cfg.k2_z * above
         speed = min(cfg.k2_z * above + cfg.descent_min_m_s, cfg.descent_max_m_s)
+        # Through the land zone the speed falls to 0 at the floor: a vehicle not yet at rest
+        # arrives gently instead of overshooting to where the square leaves the view.
+        if cfg.land_zone_m > 0:
+            speed *= min(1.0, above / cfg.land_zone_m)
         return speed * min(_taper(error.distance_m, window_m, cfg.descent_stop_factor),
                            _taper(abs(error.heading_rad), cfg.align_window_rad,
                                   cfg.descent_stop_factor))
@@ -366,7 +377,9 @@ class LandingController:
                 self._at_h_l_since = None
             if estimate is not None and estimate.altitude_m < cfg.lost_climb_ceiling_m:
                 vz = -cfg.lost_climb_m_s
-        return self._output((0.0, 0.0, vz), 0.0, dt)
+        # The P part stops; the integral (the autopilot's drift, as learnt near the pad) stays,
+        # so a drifting vehicle does not drift away while the pad is out of sight.
+        return self._output((*self._integral, vz), 0.0, dt)
 
     # -- helpers ----------------------------------------------------------------------------
 

@@ -209,9 +209,35 @@ def camera():
 
 
 def ground_truth(camera) -> Measure:
+    """The camera's ground truth wherever the detector reports the pad: its centre in view (the
+    full pad), or, lower down, its square fully in view (the square-only mode; the centre may
+    then lie below the image)."""
+    from sitl.camera import CameraPose, project_points
+    world, params = camera.world, camera.params
+    marker = world.params.marker
+    half, ahead = marker.square_side_m / 2, marker.part_offset_m
+    corner_n, corner_e = world.pad_to_world(np.array([ahead + half, ahead + half, ahead - half,
+                                                      ahead - half]),
+                                            np.array([-half, half, half, -half]))
+    pad = world.pad_points_world_m()
+    points = np.vstack([pad["centre"], pad["square"], pad["rectangle"],
+                        np.column_stack([corner_n, corner_e, np.zeros(4)])])
+    w, h = params.width_px, params.height_px
+    cx, cy = params.center_px
+
     def measure(pose: Pose) -> PadMeasurement | None:
         seen = camera.ground_truth(pose)
-        return None if seen is None else seen.to_measurement()
+        if seen is not None:
+            return seen.to_measurement()
+        uv, depth = project_points(params, CameraPose.of(params, pose), points)
+        corners = uv[3:]
+        margin = 3.0
+        if (np.any(depth <= 0) or corners[:, 0].min() < margin or corners[:, 1].min() < margin
+                or corners[:, 0].max() > w - 1 - margin or corners[:, 1].max() > h - 1 - margin):
+            return None
+        dx, dy = uv[1] - uv[2]
+        return PadMeasurement(float(uv[0, 0] - cx), float(uv[0, 1] - cy),
+                              wrap_angle(math.atan2(dx, -dy)))
     return measure
 
 
@@ -236,8 +262,11 @@ def test_lands_on_the_pad_from_across_the_start_distribution(index, camera):
     assert flight.error_m < 0.05, flight
     assert abs(flight.error_heading_rad) < 0.035, flight
     assert flight.time_s < 30.0, flight
-    # Handed over just below H_L, where the detector still sees the whole rectangle.
-    assert 1.75 < flight.handover_altitude_m <= ControllerConfig().land_altitude_m + 0.15, flight
+    # Handed over in the land zone, where the detector still sees the whole square (the harness
+    # reports the centre of mass's altitude; the camera is 0.1 m lower).
+    cfg = ControllerConfig()
+    camera_h = flight.handover_altitude_m - cfg.camera_down_m
+    assert 0.66 < camera_h <= cfg.land_altitude_m + cfg.land_zone_m, flight
     assert flight.handover_speed_m_s < 0.1, flight
 
 

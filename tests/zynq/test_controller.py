@@ -14,7 +14,8 @@ DT = 0.05
 # No rate limit, no integral: the P laws as they are.
 RAW = ControllerConfig(max_accel_m_s2=1e9, ki_ratio=0.0)
 HL = RAW.land_altitude_m
-ABOVE, BELOW = HL + 0.05, HL - 0.05
+ZONE_TOP = HL + RAW.land_zone_m           # `land` is allowed from here down
+ABOVE, BELOW = ZONE_TOP + 0.05, HL - 0.05
 
 
 def centred(altitude_m: float, cfg: ControllerConfig = RAW, x_px: float = 0.0,
@@ -105,8 +106,8 @@ def test_gain_falls_with_height_so_the_speed_follows_the_angle_not_the_metres():
     high = once(RAW, centred(10.0, x_px=40.0), 10.0).vy_m_s
     mid = once(RAW, centred(5.0, x_px=40.0), 5.0).vy_m_s
     assert high == pytest.approx(mid) == pytest.approx(RAW.k1_height_m_s * 40 / 640)
-    low = once(RAW, centred(1.5, x_px=40.0), 1.5).vy_m_s
-    assert low == pytest.approx(RAW.k1_xy * 40 * 1.5 / 640) and low < mid
+    low = once(RAW, centred(1.0, x_px=40.0), 1.0).vy_m_s
+    assert low == pytest.approx(RAW.k1_xy * 40 * 1.0 / 640) and low < mid
 
 
 # -- clamps and rate limit ----------------------------------------------------------------------
@@ -177,11 +178,16 @@ def descending(cfg: ControllerConfig = RAW,
 
 def test_descent_law_is_faster_high_up_and_gentle_at_h_l():
     speeds = {}
-    for h in (HL + 0.2, HL + 1.0, HL + 2.0, 9.0):
+    half_zone = HL + RAW.land_zone_m / 2
+    for h in (half_zone, HL + 0.4, HL + 1.0, HL + 2.0, 9.0):
         ctrl, t = descending(altitude=h)
         speeds[h] = ctrl.update(centred(h), h, t).vz_m_s
-    assert speeds[HL + 0.2] == pytest.approx(RAW.k2_z * 0.2 + RAW.descent_min_m_s)
-    assert speeds[HL + 0.2] < speeds[HL + 1.0] < speeds[HL + 2.0] <= speeds[9.0]
+    assert speeds[HL + 0.4] == pytest.approx(RAW.k2_z * 0.4 + RAW.descent_min_m_s)
+    # Through the land zone it slows down towards the floor (no overshoot below H_L).
+    assert speeds[half_zone] == pytest.approx(
+        0.5 * (RAW.k2_z * RAW.land_zone_m / 2 + RAW.descent_min_m_s))
+    assert speeds[half_zone] < speeds[HL + 0.4] < speeds[HL + 1.0] < speeds[HL + 2.0] \
+        <= speeds[9.0]
     assert speeds[9.0] == RAW.descent_max_m_s
 
 
@@ -213,10 +219,30 @@ def test_land_at_h_l_when_centred_and_latched_until_reset():
     assert not cmd.land                              # at rest for land_dwell_s first
     cmd, t = run(ctrl, centred(BELOW), BELOW, RAW.land_dwell_s + 0.6, t)
     assert cmd == ControlCommand(0.0, 0.0, 0.0, 0.0, True) and ctrl.stage == "landed"
-    assert ctrl.altitude.altitude_m <= RAW.land_altitude_m
+    assert ctrl.altitude.altitude_m <= ZONE_TOP
     assert ctrl.update(None, None, t + DT).land
     ctrl.reset()
     assert ctrl.stage == "align" and not ctrl.update(centred(BELOW), BELOW, t + 2 * DT).land
+
+
+def test_land_in_the_zone_above_h_l_without_braking_first():
+    """Below ZONE_TOP a centred vehicle at rest hands over while still descending: braking at
+    H_L first would overshoot it to where the square leaves the view."""
+    ctrl, t = descending()
+    cmd, t = descend_to(ctrl, t, 6.0, ZONE_TOP + 0.01)
+    assert not cmd.land
+    h = ZONE_TOP - 0.02
+    cmd = ctrl.update(centred(h), h, t)
+    assert not cmd.land and cmd.vz_m_s > 0
+    landed = None
+    for i in range(1, 20):
+        h -= 0.3 * DT                                  # sinking at 0.3 m/s
+        cmd = ctrl.update(centred(h), h, t + i * DT)
+        if cmd.land:
+            landed = h
+            break
+        assert cmd.vz_m_s > 0                          # no braking on the way
+    assert landed is not None and landed > HL          # landed before reaching the floor
 
 
 def test_at_h_l_but_off_centre_hovers_and_corrects_instead_of_landing():
@@ -370,3 +396,15 @@ def test_descent_floor_rises_with_the_offset_so_the_pad_stays_in_view():
     _, t = descend_to(ctrl, t, 6.0, h)
     cmd, _ = run(ctrl, centred(h), h, 0.5, t)
     assert cmd.vz_m_s > 0                      # centred: on down to H_L
+
+
+def test_pad_lost_keeps_the_drift_compensation_the_integral_learnt():
+    # A constant 5 cm offset to the right (as a drifting autopilot holds it) builds the integral.
+    cfg = ControllerConfig(max_accel_m_s2=1e9)
+    ctrl = LandingController(cfg)
+    off = centred(3.0, cfg, x_px=0.05 * cfg.focal_px / 3.0)
+    seen, t = run(ctrl, off, 3.0, 3.0)
+    integral_vy = seen.vy_m_s - k1(3.0, cfg) * 0.05
+    assert integral_vy > 0.01
+    lost, _ = run(ctrl, None, 3.0, 0.5, t)
+    assert lost.vy_m_s == pytest.approx(integral_vy) and lost.yaw_rate_deg_s == 0.0
