@@ -42,7 +42,8 @@ def _add_rig_arguments(parser: argparse.ArgumentParser) -> None:
     rig.add_argument("--clean", action="store_true",
                      help="a plain world: no ground texture noise, distractors or sensor noise")
     sitl = parser.add_argument_group(
-        "SITL started by the companion (one per trial and campaign worker; docs/real_autopilots.md)")
+        "SITL started by the companion",
+        "one per trial and campaign worker, stopped after it (docs/real_autopilots.md)")
     launch = sitl.add_mutually_exclusive_group()
     launch.add_argument("--px4", metavar="PATH",
                         help="start PX4 SITL (SIH quadrotor, headless) from this PX4-Autopilot "

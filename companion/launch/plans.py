@@ -70,8 +70,8 @@ def ardupilot_plan(binary: str | Path, instance: int = 0, speed_factor: float = 
     _check_speed(speed_factor)
     path = Path(binary).expanduser().resolve()
     if not path.is_file():
-        raise LaunchError(f"no ArduCopter SITL binary at {path}: build it with "
-                          "`./waf configure --board sitl && ./waf copter` (build/sitl/bin/arducopter)")
+        raise LaunchError(f"no ArduCopter SITL binary at {path}: build it with `./waf "
+                          "configure --board sitl && ./waf copter` (build/sitl/bin/arducopter)")
     folder = Path(workdir) if workdir else (Path(tempfile.gettempdir()) / "hil-landing-launch"
                                             / f"ardupilot-{instance}")
     params = folder / "hil-landing-rangefinder.parm"

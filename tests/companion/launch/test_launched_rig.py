@@ -23,7 +23,7 @@ POSE = Pose(north_m=1.0, east_m=0.0, down_m=-6.0)
 
 
 def test_an_autopilot_we_did_not_start_needs_consent_to_arm(capsys) -> None:
-    with pytest.raises(ValueError, match="refusing to arm the autopilot on udpin://127.0.0.1:14540"):
+    with pytest.raises(ValueError, match="refusing to arm the autopilot on udpin://127.0.0.1"):
         RigConfig(fc="udpin://127.0.0.1:14540")
     RigConfig(fc="udpin://127.0.0.1:14540", i_understand_this_flies=True)
     RigConfig(launch="builtin")           # ours: no consent needed

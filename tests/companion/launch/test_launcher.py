@@ -84,7 +84,8 @@ def test_stop_is_a_clean_ctrl_c() -> None:
     launcher.close()
 
 
-def _python_plan(code: str, url: str = "udpin://127.0.0.1:0", name: str = "test child") -> LaunchPlan:
+def _python_plan(code: str, url: str = "udpin://127.0.0.1:0",
+                 name: str = "test child") -> LaunchPlan:
     return LaunchPlan(name=name, command=(sys.executable, "-c", textwrap.dedent(code)),
                       fc_url=url)
 
