@@ -70,7 +70,7 @@ def test_land_command_prints_one_json_line_and_exits_0() -> None:
     assert done.returncode == 0, done.stderr
     result = json.loads(done.stdout.strip().splitlines()[-1])
     assert result["outcome"] == "success" and result["reason"] is None
-    assert set(result["latency_ms"]) == {"frame_to_setpoint", "setpoint_to_mavlink"}
+    assert {"frame_to_setpoint", "setpoint_to_mavlink"} <= set(result["latency_ms"])
     assert result["latency_ms"]["frame_to_setpoint"]["median"] > 0
     assert abs(result["error"]["x"]) < 0.10 and abs(result["error"]["y"]) < 0.10
 

@@ -1,0 +1,50 @@
+"""A small campaign end to end, interrupted and resumed, and independent of the worker count."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from companion.campaign.records import read_rows
+from companion.campaign.runner import CampaignConfig, CampaignError, run_campaign
+
+pytestmark = pytest.mark.slow
+
+CONFIG = CampaignConfig(trials=3, seed=11, workers=1)
+
+
+class Interrupt(Exception):
+    pass
+
+
+def _comparable(rows):
+    return [replace(r, wall_s=0.0) for r in rows]
+
+
+def test_interrupted_campaign_resumes_to_the_same_rows(tmp_path: Path) -> None:
+    whole = run_campaign(tmp_path / "whole", CONFIG)
+    assert whole["trials"] == 3 and whole["success"] == 3
+    for name in ("trials.csv", "summary.json", "report.md", "starts.png", "trajectories.png",
+                 "errors.png", "trajectories/trial_0000.csv"):
+        assert (tmp_path / "whole" / name).exists(), name
+
+    def stop_after_first(row) -> None:
+        raise Interrupt
+
+    with pytest.raises(Interrupt):
+        run_campaign(tmp_path / "cut", CONFIG, on_trial=stop_after_first)
+    assert len(read_rows(tmp_path / "cut")) == 1          # the finished trial was kept
+    with pytest.raises(CampaignError, match="--resume"):
+        run_campaign(tmp_path / "cut", CONFIG)            # never silently overwritten
+    resumed = run_campaign(tmp_path / "cut", CONFIG, resume=True)
+    assert _comparable(read_rows(tmp_path / "cut")) == _comparable(read_rows(tmp_path / "whole"))
+    assert resumed["error"] == whole["error"]
+
+
+def test_results_do_not_depend_on_the_worker_count(tmp_path: Path) -> None:
+    one = CampaignConfig(trials=2, seed=12, workers=1)
+    run_campaign(tmp_path / "one", one)
+    run_campaign(tmp_path / "two", replace(one, workers=2))
+    assert _comparable(read_rows(tmp_path / "one")) == _comparable(read_rows(tmp_path / "two"))
