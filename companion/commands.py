@@ -151,8 +151,8 @@ def _run_campaign(args: argparse.Namespace) -> int:
     def on_trial(row) -> None:
         bar = bars[0]
         bar.successes += row.succeeded
+        bar.set_postfix(success=f"{bar.successes}/{bar.n + 1}", refresh=False)
         bar.update(1)
-        bar.set_postfix(success=f"{bar.successes}/{bar.n}")
 
     try:
         summary = run_campaign(args.out, config, resume=args.resume, on_start=on_start,

@@ -1,12 +1,17 @@
 """The paper's start distribution and per-trial seeds.
 
-Altitude U(5, 10) m; north within the pad +/- alt/3 and east within +/- alt/2, so the marker is in
-view; yaw U(0, 360) degrees. Each trial's seed is derived from the campaign seed and the trial id
-alone, so a trial's start and noise do not depend on how many workers run or in which order.
+Altitude U(5, 10) m; yaw U(0, 360) degrees; the offset from the pad within +/- alt/3 along the
+vehicle's forward axis and +/- alt/2 along its right axis at that yaw. The paper's "x within
+pad +/- alt/3, y within +/- alt/2, so the marker is in view" only keeps the marker in view when x
+and y follow the camera's image axes (720 px forward, 1280 px right): taken north and east with a
+random yaw, a third of the starts put the pad at the image's short edge or beyond. Each trial's
+seed is derived from the campaign seed and the trial id alone, so a trial's start and noise do
+not depend on how many workers run or in which order.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,7 +50,17 @@ def trial_seed(campaign_seed: int, trial_id: int) -> int:
 
 def draw_start(rng: np.random.Generator) -> StartPose:
     altitude = float(rng.uniform(*ALTITUDE_RANGE_M))
-    north = float(rng.uniform(-altitude / 3.0, altitude / 3.0))
-    east = float(rng.uniform(-altitude / 2.0, altitude / 2.0))
-    yaw = float(rng.uniform(0.0, 360.0))
-    return StartPose(north, east, altitude, yaw)
+    forward = float(rng.uniform(-altitude / 3.0, altitude / 3.0))
+    right = float(rng.uniform(-altitude / 2.0, altitude / 2.0))
+    yaw_deg = float(rng.uniform(0.0, 360.0))
+    yaw = math.radians(yaw_deg)
+    north = forward * math.cos(yaw) - right * math.sin(yaw)
+    east = forward * math.sin(yaw) + right * math.cos(yaw)
+    return StartPose(north, east, altitude, yaw_deg)
+
+
+def body_offset(start: StartPose) -> tuple[float, float]:
+    """The start's offset from the pad along the vehicle's (forward, right) axes."""
+    yaw = math.radians(start.yaw_deg)
+    return (start.north_m * math.cos(yaw) + start.east_m * math.sin(yaw),
+            -start.north_m * math.sin(yaw) + start.east_m * math.cos(yaw))

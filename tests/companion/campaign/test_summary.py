@@ -7,7 +7,7 @@ import pytest
 
 from companion.campaign.records import TrialRow, append_row, read_rows
 from companion.campaign.report import build_report
-from companion.campaign.starts import StartPose, draw_start, trial_seed
+from companion.campaign.starts import StartPose, body_offset, draw_start, trial_seed
 from companion.campaign.summary import summarize
 
 import numpy as np
@@ -70,7 +70,8 @@ def test_trial_seeds_and_starts_follow_the_paper_distribution() -> None:
     for trial in range(200):
         s = draw_start(np.random.default_rng(trial_seed(1, trial)))
         assert 5.0 <= s.altitude_m <= 10.0
-        assert abs(s.north_m) <= s.altitude_m / 3 and abs(s.east_m) <= s.altitude_m / 2
+        forward, right = body_offset(s)
+        assert abs(forward) <= s.altitude_m / 3 + 1e-9 and abs(right) <= s.altitude_m / 2 + 1e-9
         assert 0.0 <= s.yaw_deg < 360.0
 
 
@@ -78,3 +79,15 @@ def test_trial_seeds_and_starts_follow_the_paper_distribution() -> None:
 def test_bad_start_is_a_value_error(text: str) -> None:
     with pytest.raises(ValueError, match="start"):
         StartPose.parse(text)
+
+
+def test_every_start_sees_the_pad_centre() -> None:
+    from sitl.camera import Camera, CameraParams
+    from sitl.pose import Pose
+    from sitl.world import World, WorldParams
+
+    camera = Camera(CameraParams(), World(WorldParams.clean()))
+    for trial in range(300):
+        s = draw_start(np.random.default_rng(trial_seed(2, trial)))
+        pose = Pose.from_cli(s.north_m, s.east_m, s.altitude_m, s.yaw_deg)
+        assert camera.ground_truth(pose) is not None, s
