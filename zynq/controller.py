@@ -9,9 +9,12 @@ window for ``dwell_s`` (the paper switched before the heading had converged).
 Stage ``descend``: keep both laws running and descend with
 v_z = K2 * (h - H_L) + v_min (clamped to v_max): fast high up, arriving at H_L at a gentle
 ``descent_min_m_s``. The descent slows, and stops, as the errors leave the window, so the pad stays
-centred while the view shrinks. At H_L the vehicle holds H_L and the command says ``land`` once
-the pad is inside the (tighter) land window and at rest for ``land_dwell_s``; the longer it hovers
-there the wider that window gets, so drift cannot keep it hovering for ever.
+centred while the view shrinks. Below about 1.75 m the detector sees only the square (its
+square-only mode) and the descent goes on with it. From ``land_zone_m`` above H_L the command
+says ``land`` once the pad is inside the (tighter) land window and at rest for ``land_dwell_s``,
+even while still descending; through that zone the descent slows to a stop at H_L, where a
+vehicle not yet at rest hovers; the longer it hovers the wider that window gets, so drift
+cannot keep it hovering for ever.
 
 The altitude goes through :class:`~zynq.altitude_filter.AltitudeFilter` and H_L is reached only
 on a fresh accepted reading (the paper's second weakness: a single bad reading tripped it).
