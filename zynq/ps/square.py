@@ -146,15 +146,24 @@ class SquareFinder:
         """Whether the pad's white sheet surrounds the square: a light, clean band that is
         clearly brighter than the square."""
         p = self.params
-        grey = frame if frame.ndim == 2 else cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
-        mask = np.zeros(grey.shape, np.uint8)
-        _fill(mask, homography, p.band_outer, 1)
-        _fill(mask, homography, p.band_inner, 0)
-        inner = np.zeros(grey.shape, np.uint8)
-        _fill(inner, homography, 0.35, 1)
-        band, dark = grey[mask == 1], grey[inner == 1]
-        expected = _polygon_area(_apply(homography, _UNIT_CORNERS * 2 * p.band_outer)) - \
-            _polygon_area(_apply(homography, _UNIT_CORNERS * 2 * p.band_inner))
+        outer, inner, core = (_apply(homography, _UNIT_CORNERS * 2 * half)
+                              for half in (p.band_outer, p.band_inner, 0.35))
+        # Work on the band's bounding box only (the PS reads just that part of the frame).
+        height, width = frame.shape[:2]
+        x0, y0 = (max(0, int(math.floor(v))) for v in outer.min(axis=0))
+        x1, y1 = min(width, int(math.ceil(outer[:, 0].max())) + 1), min(
+            height, int(math.ceil(outer[:, 1].max())) + 1)
+        if x1 <= x0 or y1 <= y0:
+            return False
+        crop = frame[y0:y1, x0:x1]
+        grey = crop if crop.ndim == 2 else cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY)
+        band_mask = np.zeros(grey.shape, np.uint8)
+        core_mask = np.zeros(grey.shape, np.uint8)
+        _fill(band_mask, outer - (x0, y0), 1)
+        _fill(band_mask, inner - (x0, y0), 0)
+        _fill(core_mask, core - (x0, y0), 1)
+        band, dark = grey[band_mask == 1], grey[core_mask == 1]
+        expected = _polygon_area(outer) - _polygon_area(inner)
         if band.size < p.min_band_in_view * expected or dark.size == 0:
             return False
         light, black = float(np.median(band)), float(np.median(dark))
@@ -231,6 +240,5 @@ def _polygon_area(points: np.ndarray) -> float:
     return float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) / 2.0)
 
 
-def _fill(mask: np.ndarray, homography: np.ndarray, half: float, value: int) -> None:
-    polygon = _apply(homography, _UNIT_CORNERS * 2 * half)
+def _fill(mask: np.ndarray, polygon: np.ndarray, value: int) -> None:
     cv2.fillPoly(mask, [np.round(polygon * 16).astype(np.int32)], value, shift=4)
