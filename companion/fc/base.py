@@ -8,13 +8,17 @@ advances the simulation and with real hardware it paces on the wall clock.
 
 from __future__ import annotations
 
+import logging
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from types import TracebackType
 
 from companion.clock import Clock
 from companion.fc.errors import FlightControllerTimeout
-from companion.fc.telemetry import Telemetry
+from companion.fc.telemetry import LandedState, Telemetry
+
+logger = logging.getLogger(__name__)
 
 TRACE = 5  # log level of per-message traffic, below DEBUG
 
@@ -90,9 +94,25 @@ class FlightController(ABC):
     @abstractmethod
     def land(self) -> None: ...
 
-    @abstractmethod
     def wait_landed(self, timeout_s: float = 60.0) -> None:
-        """Wait for touchdown and disarm."""
+        """Wait for touchdown and disarm (FlightControllerTimeout says where the vehicle is)."""
+        self.autopilot  # noqa: B018 - NotConnectedError before connect()
+
+        def landed() -> bool:
+            tel = self.telemetry
+            return tel.armed is False and tel.landed_state in (LandedState.ON_GROUND,
+                                                               LandedState.UNDEFINED)
+
+        self._wait_until(landed, timeout_s, lambda: (
+            f"not landed after {timeout_s:g} s: altitude {self._altitude():.2f} m, "
+            f"{'armed' if self.telemetry.armed else 'disarmed'}, mode {self.telemetry.mode}, "
+            f"landed state {self.telemetry.landed_state.name}"))
+        logger.info("landed and disarmed")
+
+    def _altitude(self) -> float:
+        """Altitude from telemetry, -inf before any position arrived."""
+        pose = self.telemetry.pose
+        return -math.inf if pose is None else pose.altitude_m
 
     @abstractmethod
     def fail_safe(self) -> None:

@@ -371,10 +371,6 @@ class MavsdkFlightController(FlightController):
         self._confirm(lambda: self.telemetry.armed is False, "disarming")
         logger.info("disarmed")
 
-    def _altitude(self) -> float:
-        pose = self.telemetry.pose
-        return -math.inf if pose is None else pose.altitude_m
-
     def takeoff(self, altitude_m: float, timeout_s: float = 30.0) -> None:
         self._need_connected()
         _require_finite(True, altitude_m=altitude_m)
@@ -524,20 +520,6 @@ class MavsdkFlightController(FlightController):
         self._confirm_mode(land_mode)
         with self._target_lock:
             self._target = None
-
-    def wait_landed(self, timeout_s: float = 60.0) -> None:
-        self._need_connected()
-
-        def landed() -> bool:
-            tel = self.telemetry
-            return tel.armed is False and tel.landed_state in (LandedState.ON_GROUND,
-                                                               LandedState.UNDEFINED)
-
-        self._wait_until(landed, timeout_s, lambda: (
-            f"not landed after {timeout_s:g} s: altitude {self._altitude():.2f} m, "
-            f"{'armed' if self.telemetry.armed else 'disarmed'}, mode {self.telemetry.mode}, "
-            f"landed state {self.telemetry.landed_state.name}"))
-        logger.info("landed and disarmed")
 
     def fail_safe(self) -> None:
         if self._closed or self._personality is None:

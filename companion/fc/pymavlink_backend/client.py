@@ -397,10 +397,6 @@ class PymavlinkFlightController(FlightController):
             f"(mode {self.telemetry.mode})"))
         logger.info("took off to %.2f m", self._altitude())
 
-    def _altitude(self) -> float:
-        pose = self.telemetry.pose
-        return -math.inf if pose is None else pose.altitude_m
-
     def _enter_offboard(self, target: VelocityTarget | PositionTarget) -> None:
         """Start streaming ``target``; switch to the offboard mode after the warm-up."""
         personality = self._need_personality()
@@ -474,20 +470,6 @@ class PymavlinkFlightController(FlightController):
     def land(self) -> None:
         self._set_mode(self._need_personality().land_mode)
         self._set_stream(None)
-
-    def wait_landed(self, timeout_s: float = 60.0) -> None:
-        self._need_personality()
-
-        def landed() -> bool:
-            tel = self.telemetry
-            return tel.armed is False and tel.landed_state in (LandedState.ON_GROUND,
-                                                               LandedState.UNDEFINED)
-
-        self._wait_until(landed, timeout_s, lambda: (
-            f"not landed after {timeout_s:g} s: altitude {self._altitude():.2f} m, "
-            f"{'armed' if self.telemetry.armed else 'disarmed'}, mode {self.telemetry.mode}, "
-            f"landed state {self.telemetry.landed_state.name}"))
-        logger.info("landed and disarmed")
 
     def fail_safe(self) -> None:
         if self._closed or self._target is None:

@@ -167,6 +167,7 @@ def test_body_velocity_and_yaw_rate_move_the_vehicle_the_right_way(airborne):
     start = vehicle.pose.position_ned[:2].copy()
     fly_for(fc, 2.0, (1.5, 0.0, 0.0, 0.0))            # forward: along the heading
     assert_direction(vehicle.pose.position_ned[:2] - start, yaw)
+    fly_for(fc, 1.5, (0.0, 0.0, 0.0, 0.0))            # stop, so momentum does not skew the next
     start = vehicle.pose.position_ned[:2].copy()
     fly_for(fc, 2.0, (0.0, 1.5, 0.0, 0.0))            # right: heading + 90 degrees
     assert_direction(vehicle.pose.position_ned[:2] - start, yaw + math.pi / 2)

@@ -169,7 +169,7 @@ def test_a_setpoint_nobody_renews_is_not_replayed(pair) -> None:
     fc.send_velocity_body(2.0, 0.0, 0.0, 0.0)  # then the DUT goes quiet; polling goes on
     fly_for(fc, 5.0)
     travelled = np.linalg.norm(vehicle.pose.position_ned[:2] - start[:2])
-    assert 0.5 < travelled < 4.0  # 1 s of setpoint_timeout at 2 m/s plus braking, not 10 m
+    assert 0.3 < travelled < 4.0  # up to 1 s of setpoint_timeout at 2 m/s (from rest), not 10 m
     assert np.linalg.norm(fc.telemetry.velocity_ned_m_s) < 0.2
 
 
