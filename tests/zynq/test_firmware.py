@@ -239,3 +239,15 @@ def test_with_the_real_controller_setpoints_follow_the_pad() -> None:
     assert isinstance(centred[0], VelocitySetpoint) and isinstance(offset[0], VelocitySetpoint)
     assert abs(centred[0].vx_m_s) < 0.05 and abs(centred[0].vy_m_s) < 0.05
     assert offset[0].vy_m_s > 0.1           # pad to the right -> fly right
+
+
+def test_trigger_resets_a_stateful_detector_and_tolerates_one_without_reset() -> None:
+    from zynq.ps import MarkerDetector
+    detector = MarkerDetector()
+    detector._prior_theta = 0.5          # a heading left over from the previous landing
+    fw = Firmware(detector, EchoController(), FrameMode.EVERY)
+    fw.on_serial(b"T111")
+    assert detector.prior_heading_rad is None
+    fw.on_serial(b"T111")                # a retry while running changes nothing
+    fw, _, _ = make()                    # MarkDetector has no reset(): nothing to call
+    assert lines(fw.on_serial(b"T111")) == [TriggerAck(True)]
