@@ -248,6 +248,8 @@ def test_trigger_resets_a_stateful_detector_and_tolerates_one_without_reset() ->
     fw = Firmware(detector, EchoController(), FrameMode.EVERY)
     fw.on_serial(b"T111")
     assert detector.prior_heading_rad is None
-    fw.on_serial(b"T111")                # a retry while running changes nothing
+    detector._prior_theta = 0.2          # learnt during this landing ...
+    fw.on_serial(b"T111")                # ... and kept through the PC's T111 retries
+    assert detector.prior_heading_rad == 0.2
     fw, _, _ = make()                    # MarkDetector has no reset(): nothing to call
     assert lines(fw.on_serial(b"T111")) == [TriggerAck(True)]
