@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from companion.campaign.records import read_rows
 from companion.campaign.runner import CampaignConfig, run_campaign
 from companion.campaign.starts import StartPose
 from companion.cli import main
@@ -73,12 +74,19 @@ def test_land_on_a_sitl_the_rig_starts(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_campaign_runs_one_sitl_per_worker(tmp_path: Path) -> None:
+    """Two workers, each with its own SITL at the same time. Whether two real-time landings
+    succeed side by side depends on the machine's load (on 2 busy cores the loop rate drops and
+    the pad can be lost), so this checks the mechanics: both trials flew, in parallel."""
+    out = tmp_path / "campaign"
     config = CampaignConfig(trials=2, seed=4, workers=2, rig=RigConfig(launch="builtin"))
-    summary = run_campaign(tmp_path / "campaign", config)
-    rows = (tmp_path / "campaign" / "trials.csv").read_text().splitlines()
-    assert len(rows) == 3  # header + 2 trials
-    assert json.dumps(summary)
-    assert "success" in rows[1] + rows[2]
+    run_campaign(out, config)
+    rows = read_rows(out)
+    assert [row.trial for row in rows] == [0, 1]
+    for row in rows:
+        assert not row.reason.startswith("error"), row.reason  # the SITL started and flew
+        assert row.setpoints > 0
+    campaign_wall = json.loads((out / "campaign.json").read_text())["wall_s"]
+    assert campaign_wall < 0.8 * sum(row.wall_s for row in rows)  # the two SITLs overlapped
     assert not [p for p in os.listdir("/proc") if p.isdigit() and _is_our_sitl(p)]
 
 
