@@ -3,6 +3,7 @@ installed here: these are asserted, the built-in vehicle's plan is run in test_l
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import pytest
@@ -100,3 +101,52 @@ def test_unknown_kind_and_missing_path_are_value_errors() -> None:
         make_launcher("gazebo")
     with pytest.raises(ValueError, match="needs a path"):
         make_launcher("px4")
+
+
+# Stand-ins for the real binaries: they check what the launcher gives them (arguments,
+# environment, working directory, parameter file) the way PX4 and ArduPilot would need it, then
+# become the built-in vehicle on the port the real one would use. A high instance number keeps
+# clear of a real SITL on the default ports.
+_FAKE_PX4 = '''#!{python}
+import os, sys
+args = sys.argv[1:]
+assert os.environ["PX4_SIM_MODEL"] == "sihsim_quadx" and os.environ["PX4_SYS_AUTOSTART"] == "10040"
+assert args[0] == "-d" and os.path.isdir(args[-1])
+assert os.path.realpath(os.getcwd()) == os.path.realpath(args[args.index("-w") + 1])
+n = int(args[args.index("-i") + 1])
+os.execv(sys.executable, [sys.executable, "-m", "companion.cli", "sitl", "--mavlink",
+         f"udpout:127.0.0.1:{{14540 + n}}", "--speed-factor", os.environ["PX4_SIM_SPEED_FACTOR"]])
+'''
+_FAKE_ARDUCOPTER = '''#!{python}
+import os, sys
+args = sys.argv[1:]
+defaults = args[args.index("--defaults") + 1].split(",")
+assert "RNGFND1_TYPE 100" in open(defaults[-1]).read()
+n = int(args[args.index("-I") + 1])
+os.execv(sys.executable, [sys.executable, "-m", "companion.cli", "sitl", "--autopilot",
+         "ardupilot", "--mavlink", f"tcpin:127.0.0.1:{{5760 + 10 * n}}",
+         "--speed-factor", args[args.index("--speedup") + 1]])
+'''
+
+
+def _make_executable(path: Path, text: str) -> None:
+    path.write_text(text.format(python=sys.executable))
+    path.chmod(0o755)
+
+
+def test_a_px4_stand_in_comes_up_on_the_instances_port(tmp_path: Path) -> None:
+    checkout = _px4_checkout(tmp_path)
+    (checkout / "build" / "px4_sitl_default" / "etc").mkdir()
+    _make_executable(checkout / "build" / "px4_sitl_default" / "bin" / "px4", _FAKE_PX4)
+    with Launcher(px4_plan(checkout, instance=37, speed_factor=2), boot_timeout_s=30) as sitl:
+        assert sitl.fc_url == "udpin://127.0.0.1:14577"
+        assert sitl.stop() == 0
+
+
+def test_an_arducopter_stand_in_comes_up_on_the_instances_port(tmp_path: Path) -> None:
+    binary = _arducopter(tmp_path, with_defaults=True)
+    _make_executable(binary, _FAKE_ARDUCOPTER)
+    with Launcher(ardupilot_plan(binary, instance=37, workdir=tmp_path / "w"),
+                  boot_timeout_s=30) as sitl:
+        assert sitl.fc_url == "tcp://127.0.0.1:6130"
+        assert sitl.stop() == 0
