@@ -179,3 +179,29 @@ def test_bad_square_parameters_are_rejected() -> None:
         SquareParams(band_inner=0.9, band_outer=0.8)
     with pytest.raises(ValueError, match="max_gap_frames"):
         MarkerDetector(max_gap_frames=-1)
+
+
+def test_square_only_also_covers_the_pad_at_the_image_edge_higher_up(camera) -> None:
+    """At 3-9 m with the pad near the edge, the rectangle is often cut while the square is in
+    view: with a heading prior (the full pad a few frames earlier) square-only fills those
+    frames, within 2 px and 1 degree."""
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(150):
+        altitude = float(rng.uniform(3, 9))
+        pose = Pose(rng.uniform(-altitude / 2, altitude / 2),
+                    rng.uniform(-altitude / 1.1, altitude / 1.1), -altitude,
+                    rng.uniform(-0.08, 0.08), rng.uniform(-0.08, 0.08), rng.uniform(0, 2 * math.pi))
+        x, y, theta = truth(camera, pose)
+        if not (-700 < x < 700 and -420 < y < 420):
+            continue
+        detector = MarkerDetector()
+        detector._prior_theta = wrap_angle(theta + rng.uniform(-0.3, 0.3))
+        detection = detector.detect(camera.render(pose), *sizes(pose))
+        if detection.match is not None or detection.square_match is None:
+            continue
+        found = detection.measurement
+        assert math.hypot(found.x_px - x, found.y_px - y) <= 2.0, pose
+        assert abs(math.degrees(wrap_angle(found.theta_rad - theta))) <= 1.0, pose
+        checked += 1
+    assert checked >= 5
