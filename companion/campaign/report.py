@@ -65,7 +65,7 @@ def render_markdown(summary: dict, rows: Sequence[TrialRow], title: str) -> str:
     ]
     for key, unit in (("x", "m"), ("y", "m"), ("theta", "rad")):
         e = err[key]
-        lines.append(f"| {key} [{unit}] | {_num(e['mse'], 6)} | {_num(e['rmse'])} | "
+        lines.append(f"| {key} [{unit}] | {_sci(e['mse'])} | {_num(e['rmse'])} | "
                      f"{_num(e['mean_abs'])} | {PAPER['mse'][key]} |")
     lines += [
         "", "## Landing time, trigger to touchdown [s]", "",
@@ -78,6 +78,11 @@ def render_markdown(summary: dict, rows: Sequence[TrialRow], title: str) -> str:
         f"![final errors]({plots.ERRORS_PNG})", "",
     ]
     return "\n".join(lines)
+
+
+def _sci(value: float | None) -> str:
+    """Small squared errors in scientific notation (0.000000 would hide them)."""
+    return "n/a" if value is None else f"{value:.3g}"
 
 
 def _num(value: float | None, digits: int = 4) -> str:
