@@ -114,9 +114,43 @@ class FlightController(ABC):
         pose = self.telemetry.pose
         return -math.inf if pose is None else pose.altitude_m
 
-    @abstractmethod
     def fail_safe(self) -> None:
-        """Best effort, never raises: stop offboard, then hold (or land)."""
+        """Best effort, never raises: zero the velocity, then hold (or land, per the backend's
+        ``fail_safe_action``); on the ground just stop the setpoints."""
+        if not self._fail_safe_applies():
+            return
+        try:
+            self._zero_velocity_setpoint()
+            tel = self.telemetry
+            if not tel.armed or tel.landed_state == LandedState.ON_GROUND:
+                self._stop_setpoints()
+                return
+            if self._fail_safe_action == "hold":
+                try:
+                    self.hold()
+                    logger.warning("fail-safe: holding")
+                    return
+                except Exception as exc:  # the land attempt below is the fallback
+                    logger.warning("fail-safe: hold failed (%s), landing", exc)
+            self.land()
+            logger.warning("fail-safe: landing")
+        except Exception as exc:  # best effort by contract: report, never raise
+            logger.error("fail-safe could not command the vehicle: %s", exc)
+
+    # Hooks of fail_safe(): what each backend means by them.
+    _fail_safe_action: str = "hold"
+
+    @abstractmethod
+    def _fail_safe_applies(self) -> bool:
+        """False when there is nothing to make safe (closed, never connected)."""
+
+    @abstractmethod
+    def _zero_velocity_setpoint(self) -> None:
+        """If a velocity setpoint is being streamed, stream zero instead."""
+
+    @abstractmethod
+    def _stop_setpoints(self) -> None:
+        """Stop streaming setpoints (on the ground)."""
 
     @abstractmethod
     def close(self) -> None: ...

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import shutil
-import subprocess
 from pathlib import Path
 
 import cv2
@@ -98,37 +95,36 @@ def test_unknown_display_gets_a_clear_error() -> None:
         DisplayOutput(display=":87").open()
 
 
-@pytest.fixture
-def xvfb():
-    """A real X server without a screen (Xvfb), on a display number it picks itself."""
-    if shutil.which("Xvfb") is None:
-        pytest.skip("Xvfb is not installed (apt install xvfb)")
-    read_fd, write_fd = os.pipe()
-    server = subprocess.Popen(["Xvfb", "-displayfd", str(write_fd), "-screen", "0",
-                               "1280x720x24", "-nolisten", "tcp"],
-                              pass_fds=(write_fd,), stderr=subprocess.DEVNULL)
-    os.close(write_fd)
-    with os.fdopen(read_fd) as pipe:
-        number = pipe.readline().strip()
-    try:
-        yield f":{number}"
-    finally:
-        server.terminate()
-        server.wait(timeout=10)
+DISPLAY_CHECK = """
+import sys
+
+import numpy as np
+from PIL import ImageGrab
+
+from companion.video import open_display_output
+from zynq.video import VideoError, VideoFrame
+
+display_name = sys.argv[1]
+image = np.zeros((720, 1280, 3), dtype=np.uint8)
+image[:, :640] = (255, 0, 0)        # BGR blue on the left
+image[200:300, 900:1000] = (0, 200, 0)
+with open_display_output(display=display_name) as display:
+    display.send(VideoFrame(0, 0.0, np.full((720, 1280), 77, dtype=np.uint8)))
+    display.send(VideoFrame(1, 0.0, image))
+    shot = np.asarray(ImageGrab.grab(xdisplay=display_name))[:, :, :3]
+assert shot.shape == (720, 1280, 3), shot.shape
+assert np.array_equal(shot[:, :, ::-1], image), "screen differs from the frame"
+assert not display.is_open
+try:
+    display.send(VideoFrame(2, 0.0, image))
+except VideoError as exc:
+    assert "closed" in str(exc)
+else:
+    raise AssertionError("a closed display accepted a frame")
+print("display ok")
+"""
 
 
-def test_display_shows_the_frame_on_the_screen(xvfb: str) -> None:
-    from PIL import ImageGrab
-
-    image = np.zeros((720, 1280, 3), dtype=np.uint8)
-    image[:, :640] = (255, 0, 0)        # BGR blue on the left
-    image[200:300, 900:1000] = (0, 200, 0)
-    with open_display_output(display=xvfb) as display:
-        display.send(VideoFrame(0, 0.0, np.full((720, 1280), 77, dtype=np.uint8)))
-        display.send(VideoFrame(1, 0.0, image))
-        shot = np.asarray(ImageGrab.grab(xdisplay=xvfb))[:, :, :3]
-    assert shot.shape == (720, 1280, 3)
-    assert np.array_equal(shot[:, :, ::-1], image)  # RGB on screen, 1:1 with the BGR frame
-    assert not display.is_open
-    with pytest.raises(VideoError, match="closed"):
-        display.send(VideoFrame(2, 0.0, image))
+def test_display_shows_the_frame_on_the_screen(xvfb: str, fresh_python) -> None:
+    done = fresh_python(DISPLAY_CHECK, xvfb)
+    assert done.returncode == 0 and "display ok" in done.stdout, done.stderr

@@ -521,28 +521,16 @@ class MavsdkFlightController(FlightController):
         with self._target_lock:
             self._target = None
 
-    def fail_safe(self) -> None:
-        if self._closed or self._personality is None:
-            return
-        try:
-            if isinstance(self._target, VelocityTarget):
-                self._set_target(VelocityTarget(0.0, 0.0, 0.0, 0.0, self.clock.now()))
-            tel = self.telemetry
-            if not tel.armed or tel.landed_state == LandedState.ON_GROUND:
-                if self._target is not None:
-                    self._stop_offboard_quietly()
-                return
-            if self._fail_safe_action == "hold":
-                try:
-                    self.hold()
-                    logger.warning("fail-safe: holding")
-                    return
-                except Exception as exc:  # the land attempt below is the fallback
-                    logger.warning("fail-safe: hold failed (%s), landing", exc)
-            self.land()
-            logger.warning("fail-safe: landing")
-        except Exception as exc:  # best effort by contract: report, never raise
-            logger.error("fail-safe could not command the vehicle: %s", exc)
+    def _fail_safe_applies(self) -> bool:
+        return not self._closed and self._personality is not None
+
+    def _zero_velocity_setpoint(self) -> None:
+        if isinstance(self._target, VelocityTarget):
+            self._set_target(VelocityTarget(0.0, 0.0, 0.0, 0.0, self.clock.now()))
+
+    def _stop_setpoints(self) -> None:
+        if self._target is not None:
+            self._stop_offboard_quietly()
 
     def close(self) -> None:
         if self._closed:

@@ -23,7 +23,7 @@ from companion.fc.errors import (CommandRejected, CommandTimeout, FlightControll
 from companion.fc.pymavlink_backend.decode import TelemetryDecoder
 from companion.fc.pymavlink_backend.personality import Personality, personality_for
 from companion.fc.pymavlink_backend.stream import PositionTarget, SetpointStream, VelocityTarget
-from companion.fc.telemetry import LandedState, Telemetry
+from companion.fc.telemetry import Telemetry
 from companion.fc.transport import Transport
 from sitl.pose import wrap_angle
 
@@ -471,27 +471,15 @@ class PymavlinkFlightController(FlightController):
         self._set_mode(self._need_personality().land_mode)
         self._set_stream(None)
 
-    def fail_safe(self) -> None:
-        if self._closed or self._target is None:
-            return
-        try:
-            if isinstance(self._stream.target, VelocityTarget):
-                self._set_stream(VelocityTarget(0.0, 0.0, 0.0, 0.0, self.clock.now()))
-            tel = self.telemetry
-            if not tel.armed or tel.landed_state == LandedState.ON_GROUND:
-                self._set_stream(None)
-                return
-            if self._fail_safe_action == "hold":
-                try:
-                    self.hold()
-                    logger.warning("fail-safe: holding")
-                    return
-                except Exception as exc:  # the land attempt below is the fallback
-                    logger.warning("fail-safe: hold failed (%s), landing", exc)
-            self.land()
-            logger.warning("fail-safe: landing")
-        except Exception as exc:  # best effort by contract: report, never raise
-            logger.error("fail-safe could not command the vehicle: %s", exc)
+    def _fail_safe_applies(self) -> bool:
+        return not self._closed and self._target is not None
+
+    def _zero_velocity_setpoint(self) -> None:
+        if isinstance(self._stream.target, VelocityTarget):
+            self._set_stream(VelocityTarget(0.0, 0.0, 0.0, 0.0, self.clock.now()))
+
+    def _stop_setpoints(self) -> None:
+        self._set_stream(None)
 
     def close(self) -> None:
         if self._closed:

@@ -4,35 +4,14 @@ process (`hil-landing dut`) standing in for the board, and Xvfb standing in for 
 
 from __future__ import annotations
 
-import os
-import shutil
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
 from companion.rig import RigConfig, open_rig
 from companion.video import DisplayUnavailableError
 from protocol.serial_link import PtyPair
-
-
-@pytest.fixture
-def xvfb():
-    if shutil.which("Xvfb") is None:
-        pytest.skip("Xvfb is not installed (apt install xvfb)")
-    read_fd, write_fd = os.pipe()
-    server = subprocess.Popen(["Xvfb", "-displayfd", str(write_fd), "-screen", "0",
-                               "1280x720x24", "-nolisten", "tcp"],
-                              pass_fds=(write_fd,), stderr=subprocess.DEVNULL)
-    os.close(write_fd)
-    with os.fdopen(read_fd) as pipe:
-        number = pipe.readline().strip()
-    try:
-        yield f":{number}"
-    finally:
-        server.terminate()
-        server.wait(timeout=10)
 
 
 @pytest.fixture
@@ -49,15 +28,27 @@ def board():
             twin.wait(timeout=10)
 
 
-def test_a_serial_board_with_the_display_output(board: str, xvfb: str, monkeypatch) -> None:
-    monkeypatch.setenv("DISPLAY", xvfb)
-    with open_rig(RigConfig(dut=board)) as rig:
-        rig.dut.start(timeout_s=10.0)           # T111 over the serial line, t:1 back
-        assert rig.dut.running
-        frame = np.full((720, 1280), 128, dtype=np.uint8)
-        rig.dut.push(frame, 0.0, 6.0)           # shown on the (virtual) HDMI screen
-        rig.dut.stop(timeout_s=5.0)
-        assert not rig.dut.running
+BOARD_CHECK = """
+import sys
+
+import numpy as np
+
+from companion.rig import RigConfig, open_rig
+
+with open_rig(RigConfig(dut=sys.argv[1])) as rig:
+    rig.dut.start(timeout_s=10.0)           # T111 over the serial line, t:1 back
+    assert rig.dut.running
+    frame = np.full((720, 1280), 128, dtype=np.uint8)
+    rig.dut.push(frame, 0.0, 6.0)           # shown on the (virtual) HDMI screen
+    rig.dut.stop(timeout_s=5.0)
+    assert not rig.dut.running
+print("board ok")
+"""
+
+
+def test_a_serial_board_with_the_display_output(board: str, xvfb: str, fresh_python) -> None:
+    done = fresh_python(BOARD_CHECK, board, env={"DISPLAY": xvfb})
+    assert done.returncode == 0 and "board ok" in done.stdout, done.stderr
 
 
 def test_a_board_on_a_headless_machine_is_a_clear_error(board: str, monkeypatch) -> None:
