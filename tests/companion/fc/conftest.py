@@ -105,3 +105,21 @@ def scripted():
     for fc, peer in opened:
         fc.close()
         peer.close()
+
+
+@pytest.fixture
+def make_pair():
+    """``make_pair(autopilot="px4", **client_options)`` -> (client, built-in vehicle), closed
+    after the test."""
+    from vehicle_flight import open_pair
+
+    opened = []
+
+    def make(autopilot: str = "px4", **options):
+        opened.append(open_pair(autopilot, **options))
+        return opened[-1]
+
+    yield make
+    for fc, vehicle in opened:
+        fc.close()
+        vehicle.close()

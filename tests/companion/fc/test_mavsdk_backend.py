@@ -10,8 +10,8 @@ import math
 import threading
 import time
 
-import numpy as np
 import pytest
+from vehicle_flight import TICK_S, assert_direction, fly_for
 
 from companion.clock import LockstepClock, WallClock
 from companion.fc import (CommandRejected, FlightController, FlightControllerTimeout,
@@ -19,32 +19,10 @@ from companion.fc import (CommandRejected, FlightController, FlightControllerTim
 from companion.fc.mavsdk_backend import mavsdk_url
 from sitl.vehicle.vehicle import SimulatedVehicle
 
-TICK_S = 0.01
-
-
-def open_pair(autopilot: str = "px4", seed: int = 3, **options):
-    vehicles: list[SimulatedVehicle] = []
-    clock = LockstepClock(lambda dt: vehicles[0].advance(dt), tick_s=TICK_S)
-    fc = open_flight_controller("udpin://127.0.0.1:0", clock, backend="mavsdk", **options)
-    vehicle = SimulatedVehicle(autopilot=autopilot,
-                               mavlink_url=f"udpout:127.0.0.1:{fc.local_port}", seed=seed)
-    vehicle.open()
-    vehicles.append(vehicle)
-    return fc, vehicle
-
-
 @pytest.fixture
-def make_pair():
-    opened = []
-
-    def make(autopilot: str = "px4", **options):
-        opened.append(open_pair(autopilot, **options))
-        return opened[-1]
-
-    yield make
-    for fc, vehicle in opened:
-        fc.close()
-        vehicle.close()
+def make_pair(make_pair):
+    """The shared pairs, with the MAVSDK backend."""
+    return lambda autopilot="px4", **options: make_pair(autopilot, backend="mavsdk", **options)
 
 
 @pytest.fixture
@@ -60,18 +38,6 @@ def airborne(make_pair):
     return fc, vehicle
 
 
-def fly_for(fc: FlightController, seconds: float, setpoint=None) -> None:
-    """The session's loop in small: renew ``setpoint`` at a DUT's 10 Hz, poll in between."""
-    end = fc.clock.now() + seconds
-    next_setpoint = fc.clock.now()
-    while fc.clock.now() < end:
-        if setpoint is not None and fc.clock.now() >= next_setpoint:
-            fc.send_velocity_body(*setpoint)
-            next_setpoint += 0.1
-        fc.clock.sleep(TICK_S)
-        fc.poll()
-
-
 def step_vehicle_only(fc: FlightController, seconds: float) -> None:
     """Advance the vehicle without calling the client (its caller stalled); wall time passes too,
     so MAVSDK's own re-sending and the loop thread's watchdog get to run."""
@@ -83,13 +49,6 @@ def step_vehicle_only(fc: FlightController, seconds: float) -> None:
 
 def horizontal_speed(vehicle: SimulatedVehicle) -> float:
     return math.hypot(*vehicle.velocity_ned[:2])
-
-
-def assert_direction(moved: np.ndarray, heading_rad: float) -> None:
-    expected = np.array([math.cos(heading_rad), math.sin(heading_rad)])
-    distance = float(np.linalg.norm(moved))
-    assert distance > 0.5, f"barely moved: {moved}"
-    assert float(moved @ expected) / distance > 0.95, f"moved {moved}, expected along {expected}"
 
 
 def test_url_mapping_to_mavsdk():

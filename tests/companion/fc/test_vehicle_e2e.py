@@ -10,40 +10,12 @@ import socket
 
 import numpy as np
 import pytest
+from vehicle_flight import TICK_S, assert_direction, fly_for
 
 from companion.clock import LockstepClock
 from companion.fc import (CommandRejected, FlightController, ModeChangeError,
                           open_flight_controller)
-
-vehicle_module = pytest.importorskip("sitl.vehicle.vehicle", reason="built-in vehicle not merged")
-SimulatedVehicle = vehicle_module.SimulatedVehicle
-
-TICK_S = 0.01
-
-
-def open_pair(autopilot: str, seed: int = 3, **options):
-    vehicles = []
-    clock = LockstepClock(lambda dt: vehicles[0].advance(dt), tick_s=TICK_S)
-    fc = open_flight_controller("udpin://127.0.0.1:0", clock, **options)
-    vehicle = SimulatedVehicle(autopilot=autopilot,
-                               mavlink_url=f"udpout:127.0.0.1:{fc.local_port}", seed=seed)
-    vehicle.open()
-    vehicles.append(vehicle)
-    return fc, vehicle
-
-
-@pytest.fixture
-def make_pair():
-    opened = []
-
-    def make(autopilot: str, **options):
-        opened.append(open_pair(autopilot, **options))
-        return opened[-1]
-
-    yield make
-    for fc, vehicle in opened:
-        fc.close()
-        vehicle.close()
+from sitl.vehicle.vehicle import SimulatedVehicle
 
 
 @pytest.fixture(params=["px4", "ardupilot"])
@@ -51,31 +23,11 @@ def pair(request, make_pair):
     return (request.param, *make_pair(request.param))
 
 
-def fly_for(fc: FlightController, seconds: float,
-            setpoint: tuple[float, float, float, float] | None = None) -> None:
-    """The session's loop in small: poll every tick, renew ``setpoint`` at a DUT's 10 Hz."""
-    end = fc.clock.now() + seconds
-    next_setpoint = fc.clock.now()
-    while fc.clock.now() < end:
-        if setpoint is not None and fc.clock.now() >= next_setpoint:
-            fc.send_velocity_body(*setpoint)
-            next_setpoint += 0.1
-        fc.clock.sleep(TICK_S)
-        fc.poll()
-
-
 def horizontal_move(vehicle, fc: FlightController, seconds: float,
                     setpoint: tuple[float, float, float, float]) -> np.ndarray:
     start = vehicle.pose.position_ned[:2].copy()
     fly_for(fc, seconds, setpoint)
     return vehicle.pose.position_ned[:2] - start
-
-
-def assert_direction(moved: np.ndarray, heading_rad: float) -> None:
-    expected = np.array([math.cos(heading_rad), math.sin(heading_rad)])
-    distance = float(np.linalg.norm(moved))
-    assert distance > 0.5, f"barely moved: {moved}"
-    assert float(moved @ expected) / distance > 0.95, f"moved {moved}, expected along {expected}"
 
 
 def test_a_whole_flight_both_personalities(pair) -> None:
