@@ -428,19 +428,9 @@ class MavsdkFlightController(FlightController):
         self._wait_until(arrived, timeout_s, lambda: f"{what}: {self._position_error(target)}")
 
     def _position_error(self, target: PositionTarget) -> str:
-        distance, yaw_error, speed = self._errors(target)
+        distance, yaw_error, speed = target.errors(self.telemetry)
         return (f"still {distance:.2f} m and {yaw_error:.3f} rad away, moving {speed:.2f} m/s "
                 f"(mode {self.telemetry.mode})")
-
-    def _errors(self, target: PositionTarget) -> tuple[float, float, float]:
-        tel = self.telemetry
-        if tel.pose is None or tel.velocity_ned_m_s is None:
-            return math.inf, math.inf, math.inf
-        p = tel.pose
-        distance = math.dist((p.north_m, p.east_m, p.down_m),
-                             (target.north_m, target.east_m, target.down_m))
-        return (distance, abs(wrap_angle(target.yaw_rad - p.yaw_rad)),
-                math.hypot(*tel.velocity_ned_m_s))
 
     def fly_to(self, north_m: float, east_m: float, altitude_m: float, yaw_rad: float,
                timeout_s: float = 30.0) -> None:
@@ -449,7 +439,7 @@ class MavsdkFlightController(FlightController):
         target = PositionTarget(north_m, east_m, -altitude_m, wrap_angle(yaw_rad))
 
         def arrived() -> bool:
-            distance, yaw_error, speed = self._errors(target)
+            distance, yaw_error, speed = target.errors(self.telemetry)
             return (distance <= self._position_tolerance_m and yaw_error <= self._yaw_tolerance_rad
                     and speed <= self._speed_tolerance_m_s)
 

@@ -420,14 +420,7 @@ class PymavlinkFlightController(FlightController):
         self._enter_offboard(target)
 
         def errors() -> tuple[float, float, float]:
-            tel = self.telemetry
-            if tel.pose is None or tel.velocity_ned_m_s is None:
-                return math.inf, math.inf, math.inf
-            p = tel.pose
-            distance = math.dist((p.north_m, p.east_m, p.down_m),
-                                 (target.north_m, target.east_m, target.down_m))
-            return (distance, abs(wrap_angle(target.yaw_rad - p.yaw_rad)),
-                    math.hypot(*tel.velocity_ned_m_s))
+            return target.errors(self.telemetry)
 
         def arrived() -> bool:
             distance, yaw_error, speed = errors()

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion.fc.base import TRACE
+from companion.fc.telemetry import Telemetry
+from sitl.pose import wrap_angle
 
 logger = logging.getLogger(__name__)
 
@@ -55,6 +57,16 @@ class PositionTarget:
     east_m: float
     down_m: float
     yaw_rad: float
+
+    def errors(self, telemetry: Telemetry) -> tuple[float, float, float]:
+        """(distance m, |yaw error| rad, speed m/s) of the vehicle from this target; inf
+        while telemetry has no pose or velocity yet."""
+        pose, velocity = telemetry.pose, telemetry.velocity_ned_m_s
+        if pose is None or velocity is None:
+            return math.inf, math.inf, math.inf
+        distance = math.dist((pose.north_m, pose.east_m, pose.down_m),
+                             (self.north_m, self.east_m, self.down_m))
+        return (distance, abs(wrap_angle(self.yaw_rad - pose.yaw_rad)), math.hypot(*velocity))
 
 
 Target = VelocityTarget | PositionTarget
