@@ -62,9 +62,35 @@ def test_empty_and_full_images() -> None:
     assert np.array_equal(label(np.zeros((5, 7), np.uint8)), np.zeros((0, 7), np.int64))
 
 
-def test_more_objects_than_16_bit_labels_fall_back_to_32_bits() -> None:
+def test_a_frame_of_isolated_pixels_gives_one_object_each() -> None:
     binary = np.zeros((720, 1280), np.uint8)
     binary[::2, ::2] = 1  # 230400 isolated pixels
     table = label(binary)
     assert len(table) == 360 * 640 and np.all(table[:, AREA] == 1)
     assert table[-1].tolist() == [1, 1278, 718, 1278, 718, 1278, 718]
+
+
+@settings(max_examples=100, deadline=None)
+@given(arrays(np.uint8, st.tuples(st.integers(1, 20), st.integers(1, 20)),
+              elements=st.integers(0, 1)),
+       st.integers(0, 3), st.integers(0, 3), st.integers(0, 3), st.integers(0, 3))
+def test_a_box_around_the_objects_gives_the_same_table(binary, top, bottom, left, right) -> None:
+    """The fast path passes the threshold region as the box: any box holding every object pixel
+    (here the image embedded in a larger zero frame) must give the same objects."""
+    framed = np.pad(binary, ((top, bottom), (left, right)))
+    box = (left, top, binary.shape[1], binary.shape[0])
+    shifted = brute_force_table(binary) + np.array([0, 0, 0, left, top, left, top])
+    shifted[:, 1] += left * shifted[:, AREA]
+    shifted[:, 2] += top * shifted[:, AREA]
+    assert same_objects(label(framed, box), shifted)
+    assert np.array_equal(label(framed, box), label(framed))
+
+
+def test_runs_touching_only_at_a_corner_merge_but_not_across_an_empty_row() -> None:
+    binary = np.zeros((6, 10), np.uint8)
+    binary[0, 0:3] = 1
+    binary[1, 3:5] = 1      # touches the run above diagonally only
+    binary[3, 3:5] = 1      # row 2 is empty: a separate object
+    binary[4, 6] = binary[5, 8] = 1  # two columns apart: separate
+    table = label(binary)
+    assert sorted(table[:, AREA].tolist()) == [1, 1, 2, 5]

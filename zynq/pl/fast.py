@@ -2,10 +2,15 @@
 
 Each OpenCV call was chosen because its 8-bit arithmetic equals the datapath's fixed-point
 formula (checked over all 2**24 colours for the grey step and on random images for the rest
-by ``tests/zynq/test_pl_equivalence.py``): ``COLOR_BGR2GRAY`` uses the Q0.15 weights,
+by ``tests/zynq/test_pl_pipelines.py``): ``COLOR_BGR2GRAY`` uses the Q0.15 weights,
 ``GaussianBlur`` 5x5 with sigma 0 is the binomial kernel with one rounding, and
 ``INTER_LINEAR_EXACT`` resizing of the block grid by the block size is the Q0.8 bilinear
 interpolation between block centres.
+
+Where the datapath does work on every pixel, this path skips what cannot change the result:
+the threshold is interpolated and compared only around blocks that hold one (elsewhere it is
+0 and no pixel is below it), and objects are built from the rows' runs of object pixels
+rather than from a label image.
 """
 
 from __future__ import annotations
@@ -14,19 +19,28 @@ import cv2
 import numpy as np
 
 from zynq.pl.blocks import block_thresholds, neighbour_sum_fast
-from zynq.pl.objects import COLUMNS, canonical_table
+from zynq.pl.objects import canonical_table
 from zynq.pl.params import PipelineParams
 from zynq.pl.pipeline import PLResult, check_frame
+from zynq.pl.runs import Box, find_runs, merge_runs
 
 
 class FastPipeline:
-    """Grey, blur, block adaptive threshold and labelling in about 2-3 ms per 720p frame."""
+    """Grey, blur, block adaptive threshold and labelling in about 2 ms per 720p frame."""
 
     def __init__(self, params: PipelineParams | None = None) -> None:
         self.params = params or PipelineParams()
 
     def binarise(self, frame: np.ndarray) -> np.ndarray:
         """The 0/1 binary image (1 = dark object pixel)."""
+        return self._binarise(frame)[0]
+
+    def run(self, frame: np.ndarray) -> PLResult:
+        binary, box = self._binarise(frame)
+        return PLResult(binary=binary, table=label(binary, box))
+
+    def _binarise(self, frame: np.ndarray) -> tuple[np.ndarray, Box | None]:
+        """The binary image and the pixel box outside which it is 0 (None: all 0)."""
         check_frame(frame)
         height, width = frame.shape[:2]
         rows, cols = self.params.grid_shape(height, width)
@@ -37,38 +51,39 @@ class FastPipeline:
         block_min = np.minimum.reduce(strips, axis=1).reshape(rows, cols, block).min(axis=2)
         block_max = np.maximum.reduce(strips, axis=1).reshape(rows, cols, block).max(axis=2)
         grid = block_thresholds(block_min, block_max, self.params, neighbour_sum_fast)
-        threshold = cv2.resize(grid, (width, height), interpolation=cv2.INTER_LINEAR_EXACT)
-        binary = cv2.compare(blurred, threshold, cv2.CMP_LT)
-        return np.right_shift(binary, 7, out=binary)
+        binary = np.zeros((height, width), dtype=np.uint8)
+        region = _threshold_region(grid)
+        if region is None:
+            return binary, None
+        (top, bottom), (left, right) = region
+        # Resizing a sub-grid by the block size gives the same weights as resizing the whole
+        # grid; its margin block is 0, as the full grid is there, so the clamped edge agrees.
+        threshold = cv2.resize(grid[top:bottom, left:right],
+                               ((right - left) * block, (bottom - top) * block),
+                               interpolation=cv2.INTER_LINEAR_EXACT)
+        pixels = np.s_[top * block:bottom * block, left * block:right * block]
+        np.less(blurred[pixels], threshold, out=binary[pixels].view(np.bool_))
+        return binary, (left * block, top * block, (right - left) * block,
+                        (bottom - top) * block)
 
-    def run(self, frame: np.ndarray) -> PLResult:
-        binary = self.binarise(frame)
-        return PLResult(binary=binary, table=label(binary))
+
+def _threshold_region(grid: np.ndarray) -> tuple[tuple[int, int], tuple[int, int]] | None:
+    """Block rows and columns (half-open) outside which every pixel's threshold is 0: the
+    blocks holding a threshold and one block around them, or None if no block holds one."""
+    rows = np.flatnonzero(grid.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(grid.any(axis=0))
+    return ((max(int(rows[0]) - 1, 0), min(int(rows[-1]) + 2, grid.shape[0])),
+            (max(int(cols[0]) - 1, 0), min(int(cols[-1]) + 2, grid.shape[1])))
 
 
-def label(binary: np.ndarray) -> np.ndarray:
-    """Object table of a binary image, labelled with OpenCV's GRANA (8-connected).
+def label(binary: np.ndarray, box: Box | None = None) -> np.ndarray:
+    """Object table of a binary image (8-connected objects, canonical order); ``box``, if
+    given, is an (x, y, width, height) box outside which ``binary`` is 0.
 
-    Only the bounding box of the object pixels is labelled: OpenCV's cost is per pixel even on
-    background (about 1.3 ms for an empty 720p frame), and the pad rarely fills the frame.
+    Built from the rows' runs of object pixels (:mod:`zynq.pl.runs`), of which a 720p frame has
+    a few thousand: OpenCV's ``connectedComponentsWithStats`` costs about 1.3 ms a frame here
+    even with GRANA and 16-bit labels, the runs and their merging about 0.5 ms.
     """
-    left0, top0, width, height = cv2.boundingRect(binary)
-    if width == 0:
-        return np.zeros((0, len(COLUMNS)), dtype=np.int64)
-    crop = binary[top0:top0 + height, left0:left0 + width]
-    try:  # 16-bit labels: about 15 % faster here; OpenCV refuses if they would overflow
-        count, _, stats, centroids = cv2.connectedComponentsWithStatsWithAlgorithm(
-            crop, 8, cv2.CV_16U, cv2.CCL_GRANA)
-    except cv2.error:
-        count, _, stats, centroids = cv2.connectedComponentsWithStatsWithAlgorithm(
-            crop, 8, cv2.CV_32S, cv2.CCL_GRANA)
-    stats = stats[1:count].astype(np.int64)
-    area = stats[:, cv2.CC_STAT_AREA]
-    left = stats[:, cv2.CC_STAT_LEFT] + left0
-    top = stats[:, cv2.CC_STAT_TOP] + top0
-    # OpenCV divides exact integer sums by the area in double, so the product rounds back.
-    sums = np.rint(centroids[1:count] * area[:, None]).astype(np.int64)
-    table = np.column_stack((area, sums[:, 0] + left0 * area, sums[:, 1] + top0 * area, left, top,
-                             left + stats[:, cv2.CC_STAT_WIDTH] - 1,
-                             top + stats[:, cv2.CC_STAT_HEIGHT] - 1))
-    return canonical_table(table)
+    return canonical_table(merge_runs(*find_runs(binary, box)))

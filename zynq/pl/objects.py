@@ -54,4 +54,4 @@ def canonical_table(table: np.ndarray) -> np.ndarray:
 
 
 def objects_from_table(table: np.ndarray) -> tuple[PLObject, ...]:
-    return tuple(PLObject(*(int(v) for v in row)) for row in table)
+    return tuple(PLObject(*row) for row in np.asarray(table).tolist())  # Python ints
