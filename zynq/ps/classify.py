@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from sitl.pose import wrap_angle
-from zynq.pl.objects import AREA, X_MAX, X_MIN, Y_MAX, Y_MIN, PLObject, objects_from_table
+from zynq.pl.objects import (AREA, SUM_X, SUM_Y, X_MAX, X_MIN, Y_MAX, Y_MIN, PLObject,
+                              objects_from_table)
 from zynq.ps.geometry import PadGeometry
 from zynq.ps.perspective import corrected_pad
 
@@ -72,10 +73,9 @@ class PadClassifier:
         inside = _inside_frame(table, width, height)
         area = table[:, AREA].astype(float)
         size2 = g.size_tolerance ** 2
-        squares = objects_from_table(table[inside & _between(area, square_px ** 2, size2)])
-        rects = objects_from_table(
-            table[inside & _between(area, g.rect_area_sq * square_px ** 2, size2)])
-        if not squares or not rects:
+        square_rows = table[inside & _between(area, square_px ** 2, size2)]
+        rect_rows = table[inside & _between(area, g.rect_area_sq * square_px ** 2, size2)]
+        if not len(square_rows) or not len(rect_rows):
             return None
         box_w = table[:, X_MAX] - table[:, X_MIN] + 1
         box_h = table[:, Y_MAX] - table[:, Y_MIN] + 1
@@ -84,17 +84,33 @@ class PadClassifier:
             inside & _between(box_w, ring_px, g.size_tolerance)
             & _between(box_h, ring_px, g.size_tolerance)
             & _between(fill, g.ring_fill, 1.0 + 2.0 * g.shape_tolerance)])
+        squares, rects = objects_from_table(square_rows), objects_from_table(rect_rows)
         best: PadMatch | None = None
-        for square in squares:
-            for rect in rects:
-                score = self._pair_score(square, rect)
-                if score is None:
-                    continue
-                candidate = self._with_ring(square, rect, score, rings, ring_px, square_px,
-                                            frame_size)
-                if candidate is not None and (best is None or _better(candidate, best)):
-                    best = candidate
+        for i, j in zip(*np.nonzero(self._plausible_pairs(square_rows, rect_rows))):
+            square, rect = squares[i], rects[j]
+            score = self._pair_score(square, rect)
+            if score is None:
+                continue
+            candidate = self._with_ring(square, rect, score, rings, ring_px, square_px,
+                                        frame_size)
+            if candidate is not None and (best is None or _better(candidate, best)):
+                best = candidate
         return best
+
+    def _plausible_pairs(self, squares: np.ndarray, rects: np.ndarray) -> np.ndarray:
+        """(squares, rects) mask of the pairs whose centroid distance and area ratio could pass
+        :meth:`_pair_score`: the same two checks for all pairs at once, with a hair of margin
+        so that rounding never drops a pair the exact check would keep."""
+        g = self.geometry
+        rel, slack, hair = g.shape_tolerance, g.slack_px, 1e-6
+        sq_area, rect_area = squares[:, AREA, None], rects[None, :, AREA]
+        side = np.sqrt(sq_area)
+        distance = np.hypot(squares[:, SUM_X, None] / sq_area - rects[None, :, SUM_X] / rect_area,
+                            squares[:, SUM_Y, None] / sq_area - rects[None, :, SUM_Y] / rect_area)
+        expected = g.part_distance_sq * side
+        ratio, expected_ratio = np.sqrt(rect_area / sq_area), math.sqrt(g.rect_area_sq)
+        return ((np.abs(distance - expected) <= rel * expected + slack + hair)
+                & (np.abs(ratio - expected_ratio) <= rel * expected_ratio + hair))
 
     def _pair_score(self, square: PLObject, rect: PLObject) -> float | None:
         """Sum of relative errors of the pair's geometry, or None if it is not the marker's."""
