@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from zynq_frames import lit_frame
 
 from zynq.pl import FastPipeline, PipelineParams, ReferencePipeline
@@ -105,12 +107,43 @@ def test_bad_parameters_are_rejected() -> None:
         PipelineParams(min_contrast=0)
 
 
-def test_both_neighbour_sums_agree() -> None:
-    from zynq.pl.blocks import neighbour_sum_fast, neighbour_sum_int
+def _neighbour_sum(values: np.ndarray) -> np.ndarray:
+    padded = np.pad(values.astype(np.int64), 1)
+    rows, cols = values.shape
+    return sum(padded[dy:dy + rows, dx:dx + cols] for dy in range(3) for dx in range(3)
+               if (dy, dx) != (1, 1))
 
-    rng = np.random.default_rng(4)
-    for shape in ((18, 32), (1, 1), (3, 1)):
-        values = rng.integers(0, 256, shape).astype(np.int32)
-        assert np.array_equal(neighbour_sum_fast(values), neighbour_sum_int(values))
-    mask = rng.random((18, 32)) < 0.3
-    assert np.array_equal(neighbour_sum_fast(mask), neighbour_sum_int(mask))
+
+def _fill_with_array_operations(lo: np.ndarray, hi: np.ndarray,
+                                params: PipelineParams) -> np.ndarray:
+    """The fill rule of block_thresholds' docstring, written independently as whole-grid
+    array operations (each pass: neighbour counts and sums of the current sources)."""
+    lo, hi = lo.astype(np.int64), hi.astype(np.int64)
+    source = (hi - lo >= params.min_contrast) & (
+        (hi - lo) * 256 >= params.min_relative_contrast * hi)
+    thr = np.where(source, lo + (((hi - lo) * params.threshold_fraction) >> 8), 0)
+    dark = np.where(source, lo, 0)
+    decided = source.copy()
+    for _ in range(params.fill_passes):
+        count = _neighbour_sum(source)
+        reach = ~decided & (count > 0)
+        inherited = _neighbour_sum(np.where(source, thr, 0)) // np.maximum(count, 1)
+        dark_side = _neighbour_sum(np.where(source, dark, 0)) // np.maximum(count, 1)
+        inherit = reach & ((hi >= inherited) | (2 * hi < dark_side + inherited))
+        thr, dark = np.where(inherit, inherited, thr), np.where(inherit, dark_side, dark)
+        source, decided = source | inherit, decided | reach
+    return np.where(source, thr, 0).astype(np.uint8)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 12), st.integers(1, 12), st.integers(0, 2**32 - 1),
+       st.integers(1, 80), st.integers(0, 256), st.integers(0, 255), st.integers(0, 6))
+def test_block_fill_matches_the_rule_written_with_array_operations(
+        rows, cols, seed, min_contrast, min_relative, fraction, passes) -> None:
+    rng = np.random.default_rng(seed)
+    lo = rng.integers(0, 256, (rows, cols))
+    hi = np.minimum(lo + rng.integers(0, 120, (rows, cols)), 255)
+    params = PipelineParams(min_contrast=min_contrast, min_relative_contrast=min_relative,
+                            threshold_fraction=fraction, fill_passes=passes)
+    assert np.array_equal(block_thresholds(lo.astype(np.uint8), hi.astype(np.uint8), params),
+                          _fill_with_array_operations(lo, hi, params))

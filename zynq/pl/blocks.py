@@ -2,44 +2,20 @@
 
 Both work on the tiny block grid (32x18 at 720p) or on one image axis, so there is nothing a
 streaming datapath would compute differently; the per-pixel work is done by each path itself.
-The one primitive that differs is the 8-neighbour sum: integer adds in the reference, an OpenCV
-box filter in the fast path (tests check they agree).
+The threshold fill is a loop over blocks, as the PL's block logic steps through them, compiled
+with numba: written with array operations it took 0.1-0.3 ms a frame in NumPy call overhead.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
-import cv2
+import numba
 import numpy as np
 
 from zynq.pl.params import WEIGHT_BITS, PipelineParams
 
 
-NeighbourSum = Callable[[np.ndarray], np.ndarray]
-
-
-def neighbour_sum_int(values: np.ndarray) -> np.ndarray:
-    """Sum over each block's 8 neighbours (outside the grid counts 0): integer adds only."""
-    rows, cols = values.shape
-    padded = np.pad(values.astype(np.int32), 1)
-    total = np.zeros((rows, cols), dtype=np.int32)
-    for dy in (0, 1, 2):
-        for dx in (0, 1, 2):
-            if dy != 1 or dx != 1:
-                total += padded[dy:dy + rows, dx:dx + cols]
-    return total
-
-
-def neighbour_sum_fast(values: np.ndarray) -> np.ndarray:
-    """The same sum with one OpenCV box filter (float32 is exact: sums stay below 2**24)."""
-    as_float = values.astype(np.float32)
-    box = cv2.boxFilter(as_float, -1, (3, 3), normalize=False, borderType=cv2.BORDER_CONSTANT)
-    return np.rint(box - as_float).astype(np.int32)
-
-
-def block_thresholds(block_min: np.ndarray, block_max: np.ndarray, params: PipelineParams,
-                     neighbour_sum: NeighbourSum = neighbour_sum_int) -> np.ndarray:
+def block_thresholds(block_min: np.ndarray, block_max: np.ndarray,
+                     params: PipelineParams) -> np.ndarray:
     """One uint8 threshold per block from its blurred min and max.
 
     A block with contrast (``max - min >= min_contrast`` and
@@ -53,27 +29,50 @@ def block_thresholds(block_min: np.ndarray, block_max: np.ndarray, params: Pipel
     uneven light) it is background. Blocks still undecided after ``fill_passes`` passes are
     background too. Background = 0: no pixel is below it, nor below any blend of zeros.
     """
-    lo = block_min.astype(np.int32)
-    hi = block_max.astype(np.int32)
-    source = ((hi - lo >= params.min_contrast)
-              & ((hi - lo) * 256 >= params.min_relative_contrast * hi))
-    thr = np.where(source, lo + (((hi - lo) * params.threshold_fraction) >> 8), 0)
-    dark = np.where(source, lo, 0)
+    return _block_thresholds(block_min.astype(np.int64), block_max.astype(np.int64),
+                             params.min_contrast, params.min_relative_contrast,
+                             params.threshold_fraction, params.fill_passes)
+
+
+@numba.njit(cache=True, nogil=True)
+def _block_thresholds(lo: np.ndarray, hi: np.ndarray, min_contrast: int, min_relative: int,
+                      fraction: int, passes: int) -> np.ndarray:
+    rows, cols = lo.shape
+    thr = np.zeros((rows, cols), dtype=np.int64)
+    dark = np.zeros((rows, cols), dtype=np.int64)
+    source = np.zeros((rows, cols), dtype=np.bool_)
+    for r in range(rows):
+        for c in range(cols):
+            span = hi[r, c] - lo[r, c]
+            if span >= min_contrast and span * 256 >= min_relative * hi[r, c]:
+                source[r, c] = True
+                thr[r, c] = lo[r, c] + ((span * fraction) >> 8)
+                dark[r, c] = lo[r, c]
     decided = source.copy()
-    for _ in range(params.fill_passes):
-        if decided.all() or not source.any():
+    for _ in range(passes):
+        # Every block of a pass sees the sources as they were before it.
+        was_source, was_thr, was_dark = source.copy(), thr.copy(), dark.copy()
+        reached = False
+        for r in range(rows):
+            for c in range(cols):
+                if decided[r, c]:
+                    continue
+                count = thr_sum = dark_sum = 0  # over the 8 neighbours (this block is no source)
+                for nr in range(max(r - 1, 0), min(r + 2, rows)):
+                    for nc in range(max(c - 1, 0), min(c + 2, cols)):
+                        if was_source[nr, nc]:
+                            count += 1
+                            thr_sum += was_thr[nr, nc]
+                            dark_sum += was_dark[nr, nc]
+                if count == 0:
+                    continue
+                reached = True
+                decided[r, c] = True
+                inherited, dark_side = thr_sum // count, dark_sum // count
+                if hi[r, c] >= inherited or 2 * hi[r, c] < dark_side + inherited:
+                    thr[r, c], dark[r, c], source[r, c] = inherited, dark_side, True
+        if not reached:
             break
-        count = neighbour_sum(source)
-        reach = ~decided & (count > 0)
-        if not reach.any():
-            break
-        inherited = neighbour_sum(np.where(source, thr, 0)) // np.maximum(count, 1)
-        dark_side = neighbour_sum(np.where(source, dark, 0)) // np.maximum(count, 1)
-        inherit = reach & ((hi >= inherited) | (2 * hi < dark_side + inherited))
-        thr = np.where(inherit, inherited, thr)
-        dark = np.where(inherit, dark_side, dark)
-        source |= inherit
-        decided |= reach
     return np.where(source, thr, 0).astype(np.uint8)
 
 

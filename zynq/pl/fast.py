@@ -18,7 +18,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from zynq.pl.blocks import block_thresholds, neighbour_sum_fast
+from zynq.pl.blocks import block_thresholds
 from zynq.pl.objects import canonical_table
 from zynq.pl.params import PipelineParams
 from zynq.pl.pipeline import PLResult, check_frame
@@ -50,7 +50,7 @@ class FastPipeline:
         strips = blurred.reshape(rows, block, width)
         block_min = np.minimum.reduce(strips, axis=1).reshape(rows, cols, block).min(axis=2)
         block_max = np.maximum.reduce(strips, axis=1).reshape(rows, cols, block).max(axis=2)
-        grid = block_thresholds(block_min, block_max, self.params, neighbour_sum_fast)
+        grid = block_thresholds(block_min, block_max, self.params)
         binary = np.zeros((height, width), dtype=np.uint8)
         region = _threshold_region(grid)
         if region is None:
