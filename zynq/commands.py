@@ -140,5 +140,5 @@ def _bench_detector(args: argparse.Namespace) -> int:
         print(json.dumps(figures))
     else:
         for key, value in figures.items():
-            print(f"{key:>22}: {value}")
+            print(f"{key:>24}: {value}")
     return 0

@@ -95,6 +95,7 @@ def test_bench_detector_prints_the_figures_as_json(capsys):
         assert figures[key] > 0
     assert figures["aruco_found"] is True
     assert figures["pads_found"] == figures["frames"]
+    assert figures["fast_1thread_best_fps"] >= figures["fast_1thread_fps"]
 
 
 def test_other_packages_can_add_bench_targets():
@@ -105,3 +106,14 @@ def test_other_packages_can_add_bench_targets():
     args = parser.parse_args(["bench", "link"])
     assert args.target == "link" and args.handler is len
     assert parser.parse_args(["bench", "detector", "--json"]).json is True
+
+
+def test_bench_rate_takes_every_frame_in_turn_over_all_windows():
+    from zynq.ps.bench import _rate
+
+    seen = []
+    rate = _rate(seen.append, count=3, seconds=0.02, min_calls=2, windows=4)
+    assert seen[0] == 0  # the warm-up call
+    calls = seen[1:]
+    assert len(calls) >= 8 and calls == [i % 3 for i in range(len(calls))]
+    assert rate.best >= rate.median > 0 and rate.cpu > 0

@@ -2,17 +2,20 @@
 
 All figures come from one run on the same rendered 1280x720 BGR frames (the simulator's world
 with texture, shadows, distractors and noise); ArUco runs on one of those frames with a 4x4
-ArUco marker pasted in the middle. Wall-clock figures depend on the machine's load: the JSON
-carries the 1-minute load average seen at the start, and for single-threaded runs also frames
-per CPU-second of this process (``*_cpu_fps``), which other processes disturb much less.
+ArUco marker pasted in the middle. Wall-clock figures depend on the machine's load, so each is
+measured in :data:`WINDOWS` equal windows: the ``*_fps`` keys are the median window, the
+``*_best_fps`` keys the best one; the JSON also carries the 1-minute load average seen at the
+start and, for single-threaded runs, frames per CPU-second of this process (``*_cpu_fps``).
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import statistics
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -21,6 +24,8 @@ from zynq.pl import FastPipeline, ReferencePipeline
 from zynq.ps.detector import MarkerDetector
 
 logger = logging.getLogger(__name__)
+
+WINDOWS = 10  # measurement windows per figure
 
 # Poses (north m, east m, altitude m, yaw deg, roll deg, pitch deg) with the whole pad in view.
 _POSES = ((0.0, 0.0, 3.0, 0.0, 0.0, 0.0), (0.5, -0.8, 5.0, 40.0, 4.0, -3.0),
@@ -56,22 +61,36 @@ def aruco_frame(frame: np.ndarray, side_px: int = 200) -> np.ndarray:
     return out
 
 
-def _rate(step: Callable[[int], object], count: int, seconds: float,
-          min_calls: int = 3) -> tuple[float, float]:
-    """Calls per second of ``step(i)`` over at least ``seconds`` and ``min_calls`` calls: by the
-    wall clock, and by this process's CPU time (what the calls cost whatever else runs on the
-    machine; meaningful for single-threaded calls only)."""
-    step(0)  # warm-up (first-call allocations)
-    calls = 0
-    start, cpu_start = time.perf_counter(), time.process_time()
-    while calls < min_calls or time.perf_counter() - start < seconds:
-        step(calls % count)
-        calls += 1
-    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
-    return calls / wall, calls / max(cpu, 1e-9)
+@dataclass(frozen=True, slots=True)
+class Rate:
+    """Calls per second: the median and the best of several equal windows by the wall clock,
+    and over all windows per CPU-second of this process (single-threaded calls only)."""
+
+    median: float
+    best: float
+    cpu: float
 
 
-def _with_threads(threads: int, fn: Callable[[], float]) -> float:
+def _rate(step: Callable[[int], object], count: int, seconds: float, min_calls: int = 3,
+          windows: int = WINDOWS) -> Rate:
+    """How fast ``step(i)`` runs, over ``windows`` windows of ``seconds / windows`` each (and at
+    least ``min_calls`` calls a window). On a shared machine other processes and the host only
+    ever slow a window down, so the median is the typical figure and the best the machine's."""
+    step(0)  # warm-up (first-call allocations, numba's compiled-code load)
+    rates, calls_total = [], 0
+    cpu_start = time.process_time()
+    for _ in range(windows):
+        calls, start = 0, time.perf_counter()
+        while calls < min_calls or time.perf_counter() - start < seconds / windows:
+            step((calls_total + calls) % count)
+            calls += 1
+        rates.append(calls / (time.perf_counter() - start))
+        calls_total += calls
+    cpu = time.process_time() - cpu_start
+    return Rate(statistics.median(rates), max(rates), calls_total / max(cpu, 1e-9))
+
+
+def _with_threads(threads: int, fn: Callable[[], Rate]) -> Rate:
     previous = cv2.getNumThreads()
     cv2.setNumThreads(threads)
     try:
@@ -109,16 +128,19 @@ def bench_detector(seconds: float = 2.0, frames: Sequence[np.ndarray] | None = N
     fast_default = _rate(detect_fast, n, seconds)
     pl_1 = _with_threads(1, lambda: _rate(lambda i: pl.run(frames[i]), n, seconds))
     ref = _with_threads(1, lambda: _rate(lambda i: reference.measure(frames[i], *sizes[i]), n,
-                                         seconds / 2, min_calls=n))
+                                         seconds / 2, min_calls=1, windows=n))
     aruco_default = _rate(detect_aruco, 1, seconds)
     aruco_1 = _with_threads(1, lambda: _rate(detect_aruco, 1, seconds))
     figures: dict[str, object] = {
-        "fast_1thread_fps": fast_1[0], "fast_default_fps": fast_default[0],
-        "fast_pl_1thread_fps": pl_1[0], "reference_fps": ref[0],
-        "aruco_fps": aruco_default[0], "aruco_1thread_fps": aruco_1[0],
+        "fast_1thread_fps": fast_1.median, "fast_default_fps": fast_default.median,
+        "fast_pl_1thread_fps": pl_1.median, "reference_fps": ref.median,
+        "aruco_fps": aruco_default.median, "aruco_1thread_fps": aruco_1.median,
+        # The best window: the machine's speed with the least disturbance.
+        "fast_1thread_best_fps": fast_1.best, "fast_pl_1thread_best_fps": pl_1.best,
+        "aruco_1thread_best_fps": aruco_1.best,
         # Per CPU-second of this process: the same calls on an otherwise idle core.
-        "fast_1thread_cpu_fps": fast_1[1], "fast_pl_1thread_cpu_fps": pl_1[1],
-        "reference_cpu_fps": ref[1], "aruco_1thread_cpu_fps": aruco_1[1],
+        "fast_1thread_cpu_fps": fast_1.cpu, "fast_pl_1thread_cpu_fps": pl_1.cpu,
+        "reference_cpu_fps": ref.cpu, "aruco_1thread_cpu_fps": aruco_1.cpu,
     }
     figures = {k: round(v, 1) for k, v in figures.items()}  # type: ignore[arg-type]
     figures.update({"frame": "1280x720 BGR", "frames": n, "pads_found": found,
