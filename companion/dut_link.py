@@ -25,7 +25,6 @@ import collections
 import logging
 import math
 import os
-import signal
 import subprocess
 import sys
 import tempfile
@@ -450,8 +449,8 @@ class TwinProcess:
 
     ``with TwinProcess() as twin: twin.link.start(); twin.link.exchange(...)``. ``video_sinks``
     get the same frames as the twin (a recorder); ``link_options`` go to :class:`DutLink`. The child is
-    stopped with SIGINT (a clean Ctrl-C), and killed if it does not exit; :meth:`kill` kills it
-    at once (for fault tests).
+    stopped with SIGTERM (it closes its port and socket and exits 0 without a word), and killed
+    if it does not exit; :meth:`kill` kills it at once (for fault tests).
     """
 
     def __init__(self, lockstep: bool = True, pipeline: str = "fast",
@@ -544,11 +543,11 @@ class TwinProcess:
             self._link.close()
             self._link = None
         if self.process is not None and self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
+            self.process.terminate()
             try:
                 self.process.wait(timeout=5.0)
             except subprocess.TimeoutExpired:
-                logger.warning("twin process %d ignored SIGINT; killing it", self.process.pid)
+                logger.warning("twin process %d ignored SIGTERM; killing it", self.process.pid)
                 self.kill()
         if self._pty is not None:
             self._pty.close()

@@ -59,14 +59,19 @@ def _run_dut(args: argparse.Namespace) -> int:
 
     mode = FrameMode.EVERY if args.lockstep else FrameMode.LATEST
     firmware = default_firmware(mode, args.pipeline)
-    with _sigterm_as_interrupt(), contextlib.ExitStack() as stack:
-        port = open_serial(args.serial, args.baud, timeout=0)
-        link = stack.enter_context(SerialLink(port))
-        source = None
-        if args.video is not None:
-            source = stack.enter_context(contextlib.closing(open_frame_source(args.video, mode)))
-        logger.info("dut: serving %s, video %s, %s", args.serial, args.video or "none", mode.value)
-        serve(link, _fileno(port), source, firmware)
+    try:
+        with _sigterm_as_stop(), contextlib.ExitStack() as stack:
+            port = open_serial(args.serial, args.baud, timeout=0)
+            link = stack.enter_context(SerialLink(port))
+            source = None
+            if args.video is not None:
+                source = stack.enter_context(
+                    contextlib.closing(open_frame_source(args.video, mode)))
+            logger.info("dut: serving %s, video %s, %s", args.serial, args.video or "none",
+                        mode.value)
+            serve(link, _fileno(port), source, firmware)
+    except StopRequested:
+        logger.info("dut: stopped")
     return 0
 
 
@@ -116,14 +121,17 @@ def _send(link: SerialLink, data: bytes) -> None:
         link.write(data)
 
 
+class StopRequested(KeyboardInterrupt):
+    """A SIGTERM: whoever started the twin (the companion's ``--dut twin-pty``) is done with it.
+    It unwinds like Ctrl-C, closing port and socket, but ends quietly with exit status 0."""
+
+
 @contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """A SIGTERM (the companion stopping its twin) unwinds like Ctrl-C, closing port and socket."""
+def _sigterm_as_stop() -> Iterator[None]:
+    def stop(signum: int, frame: object) -> None:
+        raise StopRequested
 
-    def interrupt(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, interrupt)
+    previous = signal.signal(signal.SIGTERM, stop)
     try:
         yield
     finally:

@@ -87,6 +87,23 @@ def twin(request, tmp_path: Path) -> Iterator[tuple[Wire, str]]:
     assert not Path(socket_path).exists()  # the socket file is cleaned up
 
 
+def test_a_requested_stop_ends_the_twin_quietly(tmp_path: Path) -> None:
+    """SIGTERM is how the companion (`--dut twin-pty`) stops its twin: exit 0, nothing on
+    stderr to suggest a failure, the socket cleaned up (Ctrl-C keeps 130, as above)."""
+    with PtyPair() as pty:
+        process, socket_path = spawn(tmp_path, pty)
+        video = UnixFrameSender(socket_path)
+        try:
+            video.connect(timeout_s=20.0)
+        finally:
+            video.close()
+            process.terminate()
+            _, stderr = process.communicate(timeout=10)
+    assert process.returncode == 0, stderr
+    assert stderr == ""
+    assert not Path(socket_path).exists()
+
+
 def replay(wire: Wire, mode: FrameMode, frames_before: dict[int, list[VideoFrame]]) -> bytes:
     """What the firmware in this process answers to the same bytes and frames, in the same order.
 
