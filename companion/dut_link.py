@@ -449,7 +449,7 @@ class TwinProcess:
 
     ``with TwinProcess() as twin: twin.link.start(); twin.link.exchange(...)``. ``video_sinks``
     get the same frames as the twin (a recorder); ``link_options`` go to :class:`DutLink`. The child is
-    stopped with SIGTERM (it closes its port and socket and exits 0 without a word), and killed
+    stopped with SIGTERM (it closes its port and socket and exits 0, logging only at INFO), and killed
     if it does not exit; :meth:`kill` kills it at once (for fault tests).
     """
 

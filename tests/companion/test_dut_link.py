@@ -348,3 +348,17 @@ def test_real_time_resyncs_after_a_garbled_answer(images) -> None:
         replies += link.push(images[0], 0.0, ALTITUDE_M)
         replies += link.poll(ALTITUDE_M, timeout_s=0.02)
     assert len(replies) >= 3 and link.nudges >= 1
+
+
+def test_a_twin_with_a_cold_numba_cache_answers_its_first_frame_in_time(
+        images, tmp_path, monkeypatch) -> None:
+    """A fresh install has no compiled numba code: the twin compiles before it opens its port,
+    so the first frame is answered within the link's default timeout, not after the compile."""
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba-cache"))  # the child's cache
+    with TwinProcess(lockstep=True) as twin:
+        link = twin.link
+        link.start(timeout_s=10.0)
+        reply = link.exchange(images[0], 0.0, ALTITUDE_M)  # the default 2 s timeout
+        link.stop()
+    assert reply.frame_id == 0
+    assert any((tmp_path / "numba-cache").rglob("*.nbi"))  # it did compile afresh

@@ -94,3 +94,9 @@ def test_runs_touching_only_at_a_corner_merge_but_not_across_an_empty_row() -> N
     binary[4, 6] = binary[5, 8] = 1  # two columns apart: separate
     table = label(binary)
     assert sorted(table[:, AREA].tolist()) == [1, 1, 2, 5]
+
+
+def test_any_nonzero_value_is_an_object_pixel() -> None:
+    binary = np.array([[1, 2, 0, 255], [0, 7, 0, 0]], np.uint8)
+    assert np.array_equal(label(binary), label((binary != 0).astype(np.uint8)))
+    assert label(binary)[:, AREA].tolist() == [3, 1]

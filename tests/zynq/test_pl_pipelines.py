@@ -147,3 +147,34 @@ def test_block_fill_matches_the_rule_written_with_array_operations(
                             threshold_fraction=fraction, fill_passes=passes)
     assert np.array_equal(block_thresholds(lo.astype(np.uint8), hi.astype(np.uint8), params),
                           _fill_with_array_operations(lo, hi, params))
+
+
+def _figures_in_blocks(height: int, width: int, block: int, blocks: list[tuple[int, int]],
+                       seed: int) -> np.ndarray:
+    """A light noisy grey frame with a dark blob inside each listed (row, col) block."""
+    rng = np.random.default_rng(seed)
+    frame = np.clip(rng.normal(200, 4, (height, width)), 0, 255).astype(np.uint8)
+    for row, col in blocks:
+        top, left = row * block, col * block
+        frame[top + block // 4:top + 3 * block // 4, left + block // 4:left + 3 * block // 4] = 30
+    return frame
+
+
+@pytest.mark.parametrize("case", [
+    dict(shape=(120, 160), block=40, blocks=[(0, 0)]),                 # a corner only
+    dict(shape=(120, 160), block=40, blocks=[(2, 3), (0, 3)]),         # the far edge only
+    dict(shape=(120, 160), block=40, blocks=[(1, 0), (1, 3)], passes=0),
+    dict(shape=(40, 40), block=40, blocks=[(0, 0)]),                   # a single block
+    dict(shape=(42, 63), block=7, blocks=[(0, 8), (5, 0), (2, 4)]),    # odd block size
+    dict(shape=(255, 510), block=255, blocks=[(0, 1)]),                # the largest block
+])
+def test_fast_equals_reference_where_thresholds_sit_at_the_grid_edges(case) -> None:
+    """The fast path interpolates only around blocks holding a threshold: check the clamped
+    grid edges, a single block, no fill passes and other block sizes against the reference."""
+    height, width = case["shape"]
+    frame = _figures_in_blocks(height, width, case["block"], case["blocks"], seed=len(str(case)))
+    params = PipelineParams(block_px=case["block"], fill_passes=case.get("passes", 3))
+    fast, ref = FastPipeline(params).run(frame), ReferencePipeline(params).run(frame)
+    assert ref.binary.any()
+    assert np.array_equal(fast.binary, ref.binary)
+    assert np.array_equal(fast.table, ref.table)

@@ -59,3 +59,86 @@ def test_geometry_from_the_marker_matches_the_defaults() -> None:
     assert PadGeometry.from_marker(MarkerParams(), size_tolerance=1.2).size_tolerance == 1.2
     with pytest.raises(ValueError, match="size_tolerance"):
         PadGeometry(size_tolerance=1.0)
+
+
+def _object(area: int, cx: float, cy: float, width: int, height: int):
+    from zynq.pl.objects import PLObject
+
+    x0, y0 = int(cx) - width // 2, int(cy) - height // 2
+    return PLObject(area, round(cx * area), round(cy * area), x0, y0, x0 + width - 1,
+                    y0 + height - 1)
+
+
+def _row(obj) -> list[int]:
+    return [obj.area, obj.sum_x, obj.sum_y, obj.x_min, obj.y_min, obj.x_max, obj.y_max]
+
+
+def test_the_vectorised_pair_check_never_drops_a_pair_the_exact_check_keeps() -> None:
+    """Squares and rectangles scattered around the marker's geometry, many right at the
+    tolerances: every pair _pair_score accepts must be among the plausible ones."""
+    from zynq.ps.classify import PadClassifier
+
+    classifier, g = PadClassifier(), PadGeometry()
+    rng = np.random.default_rng(8)
+    accepted = 0
+    for _ in range(40):
+        side = rng.uniform(8, 80)
+        squares, rects = [], []
+        for _ in range(12):
+            area = int(side ** 2 * rng.uniform(0.8, 1.2))
+            squares.append(_object(area, 640 + rng.normal(0, 3), 360 + rng.normal(0, 3),
+                                   int(side), int(side)))
+            length = g.part_distance_sq * side * rng.uniform(0.7, 1.3)
+            angle = rng.uniform(0, 2 * math.pi)
+            rect_area = int(g.rect_area_sq * side ** 2 * rng.uniform(0.5, 1.6))
+            rects.append(_object(rect_area, 640 + length * math.cos(angle),
+                                 360 + length * math.sin(angle),
+                                 int(g.rect_length_sq * side), int(g.rect_width_sq * side)))
+        plausible = set(classifier._plausible_pairs(np.array([_row(o) for o in squares]),
+                                                    np.array([_row(o) for o in rects])))
+        for i, square in enumerate(squares):
+            for j, rect in enumerate(rects):
+                if classifier._pair_score(square, rect) is not None:
+                    accepted += 1
+                    assert (i, j) in plausible
+    assert accepted > 20  # the scatter reaches pairs the exact check accepts
+
+
+def _corrected_pad_with_matrices(square, rect, ring, g):
+    """The bias correction as its derivation writes it (perspective.py's docstring), with
+    NumPy matrices: an independent oracle for the float formulation."""
+    q, r, c = (np.array([o.cx, o.cy]) for o in (square, rect, ring))
+    mid, half = (q + r) / 2.0, (q - r) / 2.0
+    axis = half / np.hypot(*half)
+    across = np.array([-axis[1], axis[0]])
+    sigma_sq = square.area / 12.0 * np.eye(2)
+    ratio = g.rect_length_sq / g.rect_width_sq
+    sigma_rect = (rect.area * ratio / 12.0 * np.outer(across, across)
+                  + rect.area / ratio / 12.0 * np.outer(axis, axis))
+    k2 = g.ring_inner_ratio ** 2
+    sigma_ring = ring.area / (math.pi * (1.0 - k2)) * (1.0 + k2) / 4.0 * np.eye(2)
+    b = np.linalg.solve(4.0 * sigma_ring - np.outer(half, half) - 2.0 * sigma_sq
+                        - 2.0 * sigma_rect, c - mid)
+    return c - 4.0 * sigma_ring @ b, (q - r) - 4.0 * (sigma_sq - sigma_rect) @ b
+
+
+def test_perspective_correction_equals_the_matrix_formulation() -> None:
+    from zynq.ps.perspective import corrected_pad
+
+    g = PadGeometry()
+    rng = np.random.default_rng(12)
+    for _ in range(200):
+        side = rng.uniform(10, 90)
+        angle = rng.uniform(0, 2 * math.pi)
+        d = g.part_distance_sq * side * rng.uniform(0.9, 1.1)
+        square = _object(int(side ** 2), 600 + rng.normal(0, 5), 350 + rng.normal(0, 5),
+                         int(side), int(side))
+        rect = _object(int(g.rect_area_sq * side ** 2), square.cx - d * math.cos(angle),
+                       square.cy - d * math.sin(angle), int(side), int(side))
+        ring = _object(int(8 * side ** 2 * rng.uniform(0.9, 1.1)),
+                       (square.cx + rect.cx) / 2 + rng.normal(0, 2),
+                       (square.cy + rect.cy) / 2 + rng.normal(0, 2), int(4 * side), int(4 * side))
+        centre, heading = corrected_pad(square, rect, ring, g)
+        want_centre, want_heading = _corrected_pad_with_matrices(square, rect, ring, g)
+        np.testing.assert_allclose(centre, want_centre, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(heading, want_heading, rtol=1e-12, atol=1e-9)

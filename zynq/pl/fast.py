@@ -1,8 +1,10 @@
-"""The fast PL path: OpenCV and vectorised NumPy, bit-exact with :mod:`zynq.pl.reference`.
+"""The fast PL path: OpenCV, vectorised NumPy and two small numba loops, bit-exact with
+:mod:`zynq.pl.reference`.
 
 Each OpenCV call was chosen because its 8-bit arithmetic equals the datapath's fixed-point
 formula (checked over all 2**24 colours for the grey step and on random images for the rest
-by ``tests/zynq/test_pl_pipelines.py``): ``COLOR_BGR2GRAY`` uses the Q0.15 weights,
+by ``tests/zynq/test_pl_stages.py``; the whole path against the reference by
+``tests/zynq/test_pl_pipelines.py``): ``COLOR_BGR2GRAY`` uses the Q0.15 weights,
 ``GaussianBlur`` 5x5 with sigma 0 is the binomial kernel with one rounding, and
 ``INTER_LINEAR_EXACT`` resizing of the block grid by the block size is the Q0.8 bilinear
 interpolation between block centres.
@@ -10,7 +12,8 @@ interpolation between block centres.
 Where the datapath does work on every pixel, this path skips what cannot change the result:
 the threshold is interpolated and compared only around blocks that hold one (elsewhere it is
 0 and no pixel is below it), and objects are built from the rows' runs of object pixels
-rather than from a label image.
+rather than from a label image. The two sequential steps (the block fill, merging runs) are
+numba loops, compiled on first use or loaded from numba's cache: :func:`compile_kernels`.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import cv2
 import numpy as np
 
 from zynq.pl.blocks import block_thresholds
-from zynq.pl.objects import canonical_table
+from zynq.pl.objects import COLUMNS, canonical_table
 from zynq.pl.params import PipelineParams
 from zynq.pl.pipeline import PLResult, check_frame
 from zynq.pl.runs import Box, find_runs, merge_runs
@@ -37,7 +40,9 @@ class FastPipeline:
 
     def run(self, frame: np.ndarray) -> PLResult:
         binary, box = self._binarise(frame)
-        return PLResult(binary=binary, table=label(binary, box))
+        if box is None:  # no block holds a threshold: no object
+            return PLResult(binary=binary, table=np.zeros((0, len(COLUMNS)), dtype=np.int64))
+        return PLResult(binary=binary, table=canonical_table(merge_runs(*find_runs(binary, box))))
 
     def _binarise(self, frame: np.ndarray) -> tuple[np.ndarray, Box | None]:
         """The binary image and the pixel box outside which it is 0 (None: all 0)."""
@@ -79,11 +84,21 @@ def _threshold_region(grid: np.ndarray) -> tuple[tuple[int, int], tuple[int, int
 
 
 def label(binary: np.ndarray, box: Box | None = None) -> np.ndarray:
-    """Object table of a binary image (8-connected objects, canonical order); ``box``, if
-    given, is an (x, y, width, height) box outside which ``binary`` is 0.
+    """Object table of a binary image (0 = background, any other value an object pixel;
+    8-connected objects, canonical order). ``box``, if given, is an (x, y, width, height) box
+    outside which ``binary`` is 0.
 
     Built from the rows' runs of object pixels (:mod:`zynq.pl.runs`), of which a 720p frame has
     a few thousand: OpenCV's ``connectedComponentsWithStats`` costs about 1.3 ms a frame here
     even with GRANA and 16-bit labels, the runs and their merging about 0.5 ms.
     """
-    return canonical_table(merge_runs(*find_runs(binary, box)))
+    ones = np.not_equal(binary, 0).view(np.uint8)  # the runs are where neighbours differ
+    return canonical_table(merge_runs(*find_runs(ones, box)))
+
+
+def compile_kernels() -> None:
+    """Compile the numba loops (or load them from numba's cache) now rather than on the first
+    frame: compiling takes about 3 s, longer than a PC waits for the DUT's first answer."""
+    frame = np.full((80, 80), 230, dtype=np.uint8)
+    frame[20:60, 20:60] = 20  # a dark square: a threshold, runs, one object
+    FastPipeline(PipelineParams(block_px=40)).run(frame)

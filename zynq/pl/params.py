@@ -45,8 +45,8 @@ class PipelineParams:
     fill_passes: int = 3
 
     def __post_init__(self) -> None:
-        if not 2 <= self.block_px <= 256:
-            raise ValueError(f"block_px must be in 2..256, got {self.block_px}")
+        if not 2 <= self.block_px <= 255:  # at 256 OpenCV's exact resize rounds differently
+            raise ValueError(f"block_px must be in 2..255, got {self.block_px}")
         if not 1 <= self.min_contrast <= 255:
             raise ValueError(f"min_contrast must be in 1..255, got {self.min_contrast}")
         if not 0 <= self.min_relative_contrast <= 256:

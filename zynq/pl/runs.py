@@ -4,7 +4,7 @@ Finding the runs of object pixels is per-pixel and vectorises (one OpenCV compar
 ``findNonZero``); merging runs into objects is sequential, since each run joins the runs it
 touches in the row above, and a 720p frame has only a few thousand runs. That loop is compiled
 with numba: it does what the reference labeller (:mod:`zynq.pl.labeller`) does, with a
-union-find over run indices instead of a label image, and costs about 50 us a frame.
+union-find over run indices instead of a label image, and costs about 0.1 ms a frame.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ Box = tuple[int, int, int, int]
 
 def find_runs(binary: np.ndarray,
               box: Box | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Row, first and last column of every run of nonzero pixels, in raster order (int64).
+    """Row, first and last column of every run of 1s in a 0/1 image, in raster order (int64).
 
     ``box``: where to look, if ``binary`` is known to be 0 outside it (default: the bounding
     box of its nonzero pixels, which costs a pass over the image).
@@ -39,7 +39,7 @@ def find_runs(binary: np.ndarray,
     # An edge at column j: the pixel there differs from the one before; a row's edges alternate
     # first pixel of a run, pixel after its last.
     edges = cv2.findNonZero(cv2.compare(padded[:, 1:], padded[:, :-1], cv2.CMP_NE))
-    if edges is None:  # an empty box
+    if edges is None:  # no object pixel in the box
         return empty, empty, empty
     edges = edges.reshape(-1, 2).astype(np.int64) + (left, top)
     return (np.ascontiguousarray(edges[0::2, 1]), np.ascontiguousarray(edges[0::2, 0]),
@@ -66,10 +66,9 @@ def _root(parent: np.ndarray, run: int) -> int:
 def _merge_runs(row: np.ndarray, first: np.ndarray, last: np.ndarray) -> np.ndarray:
     runs = row.shape[0]
     parent = np.arange(runs)
-    above_end = 0     # the row above's runs are above_start..above_end - 1
-    above_start = 0
-    row_start = 0     # this row's first run
-    candidate = 0     # the row above's first run that may still touch this row's runs
+    # Set at each row's first run: the row above's runs are above_start..above_end - 1, this
+    # row's start at row_start, and candidate is the first run above that may still touch.
+    above_start = above_end = row_start = candidate = 0
     for run in range(runs):
         if run == 0 or row[run] != row[run - 1]:
             if run > 0 and row[run] == row[run - 1] + 1:

@@ -16,6 +16,7 @@ Rule (docs/detector.md, "PS classification"):
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,8 @@ from zynq.pl.objects import (AREA, SUM_X, SUM_Y, X_MAX, X_MIN, Y_MAX, Y_MIN, PLO
                               objects_from_table)
 from zynq.ps.geometry import PadGeometry
 from zynq.ps.perspective import corrected_pad
+
+_PAIR_CHUNK = 256  # squares per vectorised pair check
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,7 +89,7 @@ class PadClassifier:
             & _between(fill, g.ring_fill, 1.0 + 2.0 * g.shape_tolerance)])
         squares, rects = objects_from_table(square_rows), objects_from_table(rect_rows)
         best: PadMatch | None = None
-        for i, j in zip(*np.nonzero(self._plausible_pairs(square_rows, rect_rows))):
+        for i, j in self._plausible_pairs(square_rows, rect_rows):
             square, rect = squares[i], rects[j]
             score = self._pair_score(square, rect)
             if score is None:
@@ -97,20 +100,28 @@ class PadClassifier:
                 best = candidate
         return best
 
-    def _plausible_pairs(self, squares: np.ndarray, rects: np.ndarray) -> np.ndarray:
-        """(squares, rects) mask of the pairs whose centroid distance and area ratio could pass
-        :meth:`_pair_score`: the same two checks for all pairs at once, with a hair of margin
-        so that rounding never drops a pair the exact check would keep."""
+    def _plausible_pairs(self, squares: np.ndarray,
+                         rects: np.ndarray) -> Iterator[tuple[int, int]]:
+        """(square, rectangle) row indices, in row-major order, of the pairs whose centroid
+        distance and area ratio could pass :meth:`_pair_score`: the same two checks for many
+        pairs at once, with a hair of margin so that rounding never drops a pair the exact
+        check would keep. A few hundred squares at a time bound the memory for noisy frames."""
         g = self.geometry
         rel, slack, hair = g.shape_tolerance, g.slack_px, 1e-6
-        sq_area, rect_area = squares[:, AREA, None], rects[None, :, AREA]
-        side = np.sqrt(sq_area)
-        distance = np.hypot(squares[:, SUM_X, None] / sq_area - rects[None, :, SUM_X] / rect_area,
-                            squares[:, SUM_Y, None] / sq_area - rects[None, :, SUM_Y] / rect_area)
-        expected = g.part_distance_sq * side
-        ratio, expected_ratio = np.sqrt(rect_area / sq_area), math.sqrt(g.rect_area_sq)
-        return ((np.abs(distance - expected) <= rel * expected + slack + hair)
-                & (np.abs(ratio - expected_ratio) <= rel * expected_ratio + hair))
+        rect_area = rects[None, :, AREA]
+        rect_x, rect_y = rects[None, :, SUM_X] / rect_area, rects[None, :, SUM_Y] / rect_area
+        expected_ratio = math.sqrt(g.rect_area_sq)
+        for start in range(0, len(squares), _PAIR_CHUNK):
+            chunk = squares[start:start + _PAIR_CHUNK]
+            sq_area = chunk[:, AREA, None]
+            distance = np.hypot(chunk[:, SUM_X, None] / sq_area - rect_x,
+                                chunk[:, SUM_Y, None] / sq_area - rect_y)
+            expected = g.part_distance_sq * np.sqrt(sq_area)
+            ratio = np.sqrt(rect_area / sq_area)
+            plausible = ((np.abs(distance - expected) <= rel * expected + slack + hair)
+                         & (np.abs(ratio - expected_ratio) <= rel * expected_ratio + hair))
+            for i, j in zip(*np.nonzero(plausible)):
+                yield start + int(i), int(j)
 
     def _pair_score(self, square: PLObject, rect: PLObject) -> float | None:
         """Sum of relative errors of the pair's geometry, or None if it is not the marker's."""
