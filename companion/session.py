@@ -36,7 +36,10 @@ DISTANCE_FRESH_S = 0.5  # a DISTANCE_SENSOR older than this: the autopilot stopp
 class SessionConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     hover_before_trigger_s: float = 1.0
-    pad_lost_s: float = 3.0        # pad out of the camera's view this long -> failure
+    # Pad out of the camera's view this long -> failure. Long enough for the DUT's search
+    # (zynq/controller.py: hold 2 s, then climb at 0.5 m/s; 13 s of climb widen the view's
+    # short half by about 3.6 m), which finds a pad a drifting fly-to-start left out of view.
+    pad_lost_s: float = 15.0
     hold_before_land_s: float = 2.0  # after an abort: hold this long, then land
     touchdown_timeout_s: float = 30.0
     crash_speed_m_s: float = 2.5   # vertical speed at touchdown above this is a crash

@@ -109,7 +109,7 @@ class ControllerConfig:
     land_window_relax_s: float = 4.0  # both grow by 100 % every this long hovering at H_L
     # Pad lost.
     lost_timeout_s: float = 2.0     # hold this long, then abandon descent and climb
-    lost_climb_m_s: float = 0.3
+    lost_climb_m_s: float = 0.5
     lost_climb_ceiling_m: float = 12.0
     lost_land_margin_m: float = 0.4  # lost this little above H_L, within 2 land windows: ...
     lost_land_s: float = 0.3        # ... land after this long instead of climbing

@@ -91,3 +91,17 @@ def test_garbage_on_the_serial_line_is_counted_and_the_landing_still_succeeds() 
     assert len(injected) == 40
     _assert_landed_on_pad(result)
     assert result.bad_messages >= 40
+
+
+def test_pad_out_of_view_at_the_start_is_found_by_the_dut_climbing() -> None:
+    """3.6 m north of the pad at 5 m and facing north, the pad is behind the view's edge (as a
+    drifting fly-to-start leaves it): the DUT holds, climbs until it sees the pad, then lands."""
+    from sitl.camera import Camera, CameraParams
+    from sitl.pose import Pose
+    from sitl.world import World
+
+    start = StartPose.parse("3.6,0,5,0")
+    camera = Camera(CameraParams(), World())
+    assert camera.ground_truth(Pose.from_cli(3.6, 0.0, 5.0, 0.0)) is None
+    result = fly_trial(RigConfig(), start, seed=3)
+    _assert_landed_on_pad(result)
