@@ -46,7 +46,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                 help="frames/s of the fast path, the reference model and ArUco")
     detector.add_argument("--json", action="store_true", help="print one JSON object")
     detector.add_argument("--seconds", type=float, default=2.0,
-                          help="time per fast/ArUco measurement (default 2)")
+                          help="time per fast/ArUco figure, measured in 10 equal windows: "
+                          "*_fps is the median window, *_best_fps the best (default 2)")
     detector.set_defaults(handler=_bench_detector)
 
 
