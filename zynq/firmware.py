@@ -211,14 +211,19 @@ class Firmware:
 
 def default_firmware(mode: FrameMode = FrameMode.LATEST, pipeline: str = "fast") -> Firmware:
     """The twin as shipped: the marker detector on the ``fast`` or ``reference`` PL pipeline and
-    the landing controller with its default configuration."""
+    the landing controller with its default configuration.
+
+    The PL's numba loops are compiled (or loaded from numba's cache) here, not on the first
+    frame: a cold compile takes about 3 s, longer than a PC waits for the DUT's first answer.
+    """
     from zynq.controller import ControllerConfig, LandingController
-    from zynq.pl.fast import FastPipeline
+    from zynq.pl.fast import FastPipeline, compile_kernels
     from zynq.pl.reference import ReferencePipeline
     from zynq.ps import MarkerDetector
 
     pipelines = {"fast": FastPipeline, "reference": ReferencePipeline}
     if pipeline not in pipelines:
         raise ValueError(f"pipeline must be one of {sorted(pipelines)}, got {pipeline!r}")
+    compile_kernels()
     detector = MarkerDetector(pipelines[pipeline]())
     return Firmware(detector, LandingController(ControllerConfig()), mode)

@@ -55,12 +55,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _run_dut(args: argparse.Namespace) -> int:
     from protocol.serial_link import SerialLink, open_serial
     from zynq.firmware import default_firmware
-    from zynq.pl.fast import compile_kernels
     from zynq.video import FrameMode, open_frame_source
 
     mode = FrameMode.EVERY if args.lockstep else FrameMode.LATEST
     firmware = default_firmware(mode, args.pipeline)
-    compile_kernels()  # before the port opens: the PC's first frame must not wait seconds
     try:
         with _sigterm_as_stop(), contextlib.ExitStack() as stack:
             port = open_serial(args.serial, args.baud, timeout=0)

@@ -362,3 +362,21 @@ def test_a_twin_with_a_cold_numba_cache_answers_its_first_frame_in_time(
         link.stop()
     assert reply.frame_id == 0
     assert any((tmp_path / "numba-cache").rglob("*.nbi"))  # it did compile afresh
+
+
+def test_an_in_process_twin_with_a_cold_numba_cache_answers_its_first_frame_in_time(
+        fresh_python, tmp_path) -> None:
+    """The in-process twin runs the firmware inside exchange(), so a compile on the first frame
+    would count against the reply timeout (and a campaign's first trial would lose a frame)."""
+    result = fresh_python("""
+        import numpy as np
+        from companion.dut_link import open_in_process_twin
+
+        link = open_in_process_twin()
+        link.start()
+        reply = link.exchange(np.full((720, 1280), 128, np.uint8), 0.0, 5.0)  # default timeout
+        print(reply.frame_id, link.unexpected)
+    """, env={"NUMBA_CACHE_DIR": str(tmp_path / "numba-cache")})
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ["0", "0"]
+    assert any((tmp_path / "numba-cache").rglob("*.nbi"))  # it did compile afresh
