@@ -48,20 +48,38 @@ class FastPipeline:
     def _binarise(self, frame: np.ndarray) -> tuple[np.ndarray, Box | None]:
         """The binary image and the pixel box outside which it is 0 (None: all 0)."""
         check_frame(frame)
-        height, width = frame.shape[:2]
+        blurred = self.blurred(self.grey(frame))
+        return self.threshold(blurred, self.block_grid(blurred))
+
+    # The steps, each one pass (or less) over the frame; benchmarks/bench_detector_stages.py
+    # times them one by one.
+
+    @staticmethod
+    def grey(frame: np.ndarray) -> np.ndarray:
+        return frame if frame.ndim == 2 else cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+
+    @staticmethod
+    def blurred(grey: np.ndarray) -> np.ndarray:
+        return cv2.GaussianBlur(grey, (5, 5), 0, borderType=cv2.BORDER_REPLICATE)
+
+    def block_grid(self, blurred: np.ndarray) -> np.ndarray:
+        """Each block's threshold (uint8, 0 = background) from its blurred min and max."""
+        height, width = blurred.shape
         rows, cols = self.params.grid_shape(height, width)
         block = self.params.block_px
-        grey = frame if frame.ndim == 2 else cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
-        blurred = cv2.GaussianBlur(grey, (5, 5), 0, borderType=cv2.BORDER_REPLICATE)
         strips = blurred.reshape(rows, block, width)
         block_min = np.minimum.reduce(strips, axis=1).reshape(rows, cols, block).min(axis=2)
         block_max = np.maximum.reduce(strips, axis=1).reshape(rows, cols, block).max(axis=2)
-        grid = block_thresholds(block_min, block_max, self.params)
-        binary = np.zeros((height, width), dtype=np.uint8)
+        return block_thresholds(block_min, block_max, self.params)
+
+    def threshold(self, blurred: np.ndarray, grid: np.ndarray) -> tuple[np.ndarray, Box | None]:
+        """The binary image (blurred < interpolated threshold) and the box it may be 1 in."""
+        binary = np.zeros(blurred.shape, dtype=np.uint8)
         region = _threshold_region(grid)
         if region is None:
             return binary, None
         (top, bottom), (left, right) = region
+        block = self.params.block_px
         # Resizing a sub-grid by the block size gives the same weights as resizing the whole
         # grid; its margin block is 0, as the full grid is there, so the clamped edge agrees.
         threshold = cv2.resize(grid[top:bottom, left:right],
