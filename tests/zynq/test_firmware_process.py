@@ -240,7 +240,9 @@ def test_twin_on_a_video_file_in_real_time(tmp_path: Path, frames) -> None:
             process.send_signal(signal.SIGINT)
             process.wait(timeout=10)
     assert len(replies) >= 3 and all(r.frame_id is None for r in replies)
-    assert replies[0].yaw_rate_deg_s < -1.0     # the detector saw the pad in the file's frames
+    # The detector saw the pad in the file's frames. Not necessarily in the first reply: until
+    # the PC's altitude answer arrives the controller holds (zero velocity, zero yaw rate).
+    assert any(r.yaw_rate_deg_s < -1.0 for r in replies)
     assert link.bad_messages == 0
 
 
