@@ -233,7 +233,8 @@ def test_twin_on_a_video_file_in_real_time(tmp_path: Path, frames) -> None:
                 link.start(timeout_s=20.0)
                 replies = []
                 deadline = time.monotonic() + 10.0
-                while len(replies) < 3 and time.monotonic() < deadline:
+                while time.monotonic() < deadline and not (
+                        len(replies) >= 3 and any(r.yaw_rate_deg_s < -1.0 for r in replies)):
                     replies += link.poll(6.0, timeout_s=0.1)
                 link.stop()
         finally:
