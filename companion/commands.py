@@ -121,8 +121,10 @@ def _register_campaign(subparsers: argparse._SubParsersAction) -> None:
                     "north within +/- alt/3, east within +/- alt/2, yaw U(0,360)), per-trial seeds "
                     "derived from --seed. Writes trials.csv (a row as each trial ends), "
                     "trajectories/, summary.json, report.md and plots into --out.")
-    parser.add_argument("--trials", type=_positive_int, default=100, help="default %(default)s")
-    parser.add_argument("--seed", type=int, default=0, help="campaign seed (default 0)")
+    parser.add_argument("--trials", type=_positive_int,
+                        help="number of trials (default 100; with --resume, the campaign's own)")
+    parser.add_argument("--seed", type=int,
+                        help="campaign seed (default 0; with --resume, the campaign's own)")
     parser.add_argument("--out", type=Path, default=Path("campaign"),
                         help="output folder (default ./campaign); never overwritten silently")
     parser.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
@@ -136,10 +138,13 @@ def _register_campaign(subparsers: argparse._SubParsersAction) -> None:
 def _run_campaign(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from companion.campaign.runner import CampaignConfig, run_campaign
+    from companion.campaign.runner import CampaignConfig, run_campaign, stored_settings
 
-    config = CampaignConfig(trials=args.trials, seed=args.seed, workers=args.workers,
-                            rig=_rig_config(args))
+    defaults = stored_settings(args.out) if args.resume else {"trials": 100, "seed": 0}
+    config = CampaignConfig(
+        trials=defaults["trials"] if args.trials is None else args.trials,
+        seed=defaults["seed"] if args.seed is None else args.seed,
+        workers=args.workers, rig=_rig_config(args))
     bars: list[tqdm] = []
 
     def on_start(rows) -> None:

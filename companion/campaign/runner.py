@@ -77,17 +77,30 @@ def run_trial(task: TrialTask) -> tuple[TrialTask, LandingResult]:
     return task, result
 
 
+def stored_settings(out: Path) -> dict:
+    """The settings a campaign in ``out`` was started with (``trials``, ``seed``, ``rig``)."""
+    meta_path = out / CAMPAIGN_JSON
+    if not meta_path.exists():
+        raise CampaignError(f"{out} holds no campaign to resume (no {CAMPAIGN_JSON})")
+    return json.loads(meta_path.read_text())["settings"]
+
+
+def _differences(stored: dict, settings: dict) -> list[str]:
+    named = [(key, stored[key], settings[key]) for key in ("trials", "seed")]
+    named += [(key, stored["rig"].get(key), value) for key, value in settings["rig"].items()]
+    return [f"{key} {old!r} there, {new!r} now" for key, old, new in named if old != new]
+
+
 def prepare_directory(out: Path, config: CampaignConfig, resume: bool) -> float:
     """Create or check the campaign folder; returns the wall seconds already spent in it."""
     settings = {"trials": config.trials, "seed": config.seed, "rig": asdict(config.rig)}
     meta_path = out / CAMPAIGN_JSON
     if resume:
-        if not meta_path.exists():
-            raise CampaignError(f"{out} holds no campaign to resume (no {CAMPAIGN_JSON})")
-        meta = json.loads(meta_path.read_text())
-        if meta["settings"]["seed"] != config.seed or meta["settings"]["rig"] != settings["rig"]:
-            raise CampaignError(f"{out} was run with other settings: {meta['settings']}")
-        return float(meta.get("wall_s", 0.0))
+        differences = _differences(stored_settings(out), settings)
+        if differences:
+            raise CampaignError(f"{out} was started with other settings ({'; '.join(differences)})"
+                                ": repeat its options, or choose another --out")
+        return float(json.loads(meta_path.read_text()).get("wall_s", 0.0))
     if out.exists() and any(out.iterdir()):
         raise CampaignError(f"{out} already exists and is not empty: pass --resume to continue it, "
                             "or choose another --out")

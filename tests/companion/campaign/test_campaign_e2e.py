@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -48,3 +49,23 @@ def test_results_do_not_depend_on_the_worker_count(tmp_path: Path) -> None:
     run_campaign(tmp_path / "one", one)
     run_campaign(tmp_path / "two", replace(one, workers=2))
     assert _comparable(read_rows(tmp_path / "one")) == _comparable(read_rows(tmp_path / "two"))
+
+
+def test_resume_from_the_cli_keeps_the_campaigns_trials_and_seed(tmp_path: Path, capsys) -> None:
+    """`campaign --out DIR --resume` without repeating --trials/--seed carries on the campaign
+    that is there (not a default 100-trial one); a different --trials is refused by name."""
+    from companion.cli import main
+
+    out = tmp_path / "small"
+
+    def stop_after_first(row) -> None:
+        raise Interrupt
+
+    with pytest.raises(Interrupt):
+        run_campaign(out, CONFIG, on_trial=stop_after_first)
+    assert main(["campaign", "--out", str(out), "--resume", "--workers", "1"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["trials"] == CONFIG.trials and len(read_rows(out)) == CONFIG.trials
+    assert main(["campaign", "--out", str(out), "--resume", "--trials", "5"]) == 2
+    error = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "trials 3 there, 5 now" in error and "repeat its options" in error
