@@ -61,9 +61,8 @@ def _render(args: argparse.Namespace) -> int:
     import math
     from dataclasses import replace
 
-    import cv2
-
     from sitl.camera import Camera, CameraParams
+    from sitl.image_file import write_image
     from sitl.pose import Pose
     from sitl.world import World, WorldParams
 
@@ -76,12 +75,7 @@ def _render(args: argparse.Namespace) -> int:
     camera = Camera(CameraParams(), World(params, seed=args.seed))
     pose = Pose.from_cli(args.x, args.y, args.alt, args.yaw, args.roll, args.pitch)
     frame = camera.render_gray(pose) if args.gray else camera.render(pose)
-    try:
-        written = cv2.imwrite(args.out, frame)
-    except cv2.error as exc:  # OpenCV raises for an extension it has no writer for
-        raise ValueError(f"cannot write {args.out!r}: use .png, .jpg, .bmp or .tif") from exc
-    if not written:
-        raise OSError(f"could not write {args.out!r}")
+    write_image(args.out, frame)
     truth = camera.ground_truth(pose)
     if truth is None:
         print(f"{args.out}: pad centre not in view")

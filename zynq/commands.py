@@ -86,8 +86,7 @@ def _vectors(args: argparse.Namespace) -> int:
 
 
 def _detect(args: argparse.Namespace) -> int:
-    import cv2
-
+    from sitl.image_file import check_writable_image, write_image
     from sitl.marker import expected_sizes_px
     from zynq.pl import ReferencePipeline
     from zynq.ps import MarkerDetector
@@ -95,6 +94,8 @@ def _detect(args: argparse.Namespace) -> int:
 
     if not (math.isfinite(args.altitude) and args.altitude > 0):
         raise ValueError(f"--altitude must be a positive number of metres, got {args.altitude}")
+    if args.overlay:
+        check_writable_image(args.overlay)
     ring_px, square_px = expected_sizes_px(args.altitude)
     ring_px = args.ring_px if args.ring_px is not None else ring_px
     square_px = args.square_px if args.square_px is not None else square_px
@@ -103,8 +104,7 @@ def _detect(args: argparse.Namespace) -> int:
     detection = detector.detect(frame, ring_px, square_px)
     print(json.dumps(detection_json(detection, args.altitude)))
     if args.overlay:
-        if not cv2.imwrite(args.overlay, draw_overlay(frame, detection, args.altitude)):
-            raise ValueError(f"cannot write overlay {args.overlay!r}")
+        write_image(args.overlay, draw_overlay(frame, detection, args.altitude))
     return 0
 
 

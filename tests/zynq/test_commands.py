@@ -88,6 +88,19 @@ def test_bad_inputs_are_one_line_errors(tmp_path, capsys):
     assert main(["bench"]) == 2
 
 
+def test_an_overlay_or_render_file_opencv_cannot_write_is_refused_before_any_work(
+        pad_png, tmp_path, capsys):
+    capsys.readouterr()
+    assert main(["detect", str(pad_png), "--altitude", "5", "--overlay",
+                 str(tmp_path / "o.xyz")]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.strip().endswith("use .png, .jpg, .bmp or .tif")
+    assert len(err.strip().splitlines()) == 1
+    assert main(["render", "--out", str(tmp_path / "r.xyz")]) == 2
+    assert "use .png" in capsys.readouterr().err
+    assert not any(tmp_path.glob("*.xyz"))
+
+
 def test_bench_detector_prints_the_figures_as_json(capsys):
     assert main(["bench", "detector", "--json", "--seconds", "0.05"]) == 0
     figures = json.loads(capsys.readouterr().out)
