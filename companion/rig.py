@@ -214,6 +214,11 @@ def _open_dut(config: RigConfig, stack: ExitStack) -> tuple[DutLink, "TwinProces
         twin = stack.enter_context(TwinProcess(lockstep=config.is_lockstep))
         return twin.link, twin
     from companion.dut_link import open_serial_dut
-    from companion.video import open_display_output
+    from companion.video import DisplayOutput
 
-    return stack.enter_context(open_serial_dut(config.dut, open_display_output())), None
+    # The port first: a wrong or busy port is the likelier mistake, and on a headless machine
+    # the display's error would hide it.
+    display = DisplayOutput()
+    link = stack.enter_context(open_serial_dut(config.dut, display))
+    display.open()
+    return link, None

@@ -150,8 +150,8 @@ class DisplayOutput:
         name = self.display or os.environ.get("DISPLAY")
         if not name:
             raise DisplayUnavailableError(
-                "no display to show frames on: DISPLAY is not set (headless machine); "
-                "record to a file instead, or run under an X server")
+                "no display to show frames on: DISPLAY is not set (headless machine); the "
+                "board takes its frames from this PC's video output (xvfb-run for a dry run)")
         try:
             import tkinter
         except ImportError as exc:

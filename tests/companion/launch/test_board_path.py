@@ -56,3 +56,13 @@ def test_a_board_on_a_headless_machine_is_a_clear_error(board: str, monkeypatch)
     with pytest.raises(DisplayUnavailableError, match="DISPLAY is not set"):
         with open_rig(RigConfig(dut=board)):
             pass
+
+
+def test_a_missing_port_on_a_headless_machine_is_reported_as_the_port(monkeypatch) -> None:
+    """The port is opened before the display: its error is the one the user needs."""
+    from protocol.errors import HilLandingError
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    with pytest.raises(HilLandingError, match="cannot open serial port /dev/ttyNOPE"):
+        with open_rig(RigConfig(dut="/dev/ttyNOPE")):
+            pass
