@@ -174,7 +174,8 @@ def _register_report(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "report", help="rebuild summary.json, report.md and the plots of a campaign folder",
         description="Rebuilds the report and plots from DIR/trials.csv and DIR/trajectories/.")
-    parser.add_argument("dir", type=Path, metavar="DIR")
+    parser.add_argument("dir", type=Path, metavar="DIR",
+                        help="a campaign folder (what `hil-landing campaign --out` wrote)")
     parser.set_defaults(handler=_run_report)
 
 

@@ -43,7 +43,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     detect.set_defaults(handler=_detect)
 
     detector = add_bench_target(subparsers, "detector",
-                                help="frames/s of the fast path, the reference model and ArUco")
+                                help="frames/s at 1280x720 of the fast path (1 thread and "
+                                "OpenCV's default), the reference model and OpenCV's ArUco "
+                                "detector, on the same rendered frames (docs/detector.md)")
     detector.add_argument("--json", action="store_true", help="print one JSON object")
     detector.add_argument("--seconds", type=float, default=2.0,
                           help="time per fast/ArUco figure, measured in 10 equal windows: "
@@ -60,7 +62,7 @@ def add_bench_target(subparsers: argparse._SubParsersAction, name: str,
         bench = subparsers.add_parser("bench", help="speed benchmarks (bench TARGET --help)")
         bench.set_defaults(handler=lambda args: _missing_target(bench))
         setattr(bench, _BENCH_TARGETS, bench.add_subparsers(dest="target", metavar="TARGET"))
-    return getattr(bench, _BENCH_TARGETS).add_parser(name, help=help)
+    return getattr(bench, _BENCH_TARGETS).add_parser(name, help=help, description=help)
 
 
 def _missing_target(bench: argparse.ArgumentParser) -> int:
