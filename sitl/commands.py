@@ -40,15 +40,15 @@ def _register_render(subparsers: argparse._SubParsersAction) -> None:
         "render", help="render one downward-camera frame of the simulated world",
         description="Render what the downward camera sees from one vehicle pose and print "
         "the pad's ground truth (x_px, y_px from the image centre, theta_rad).")
-    parser.add_argument("--x", type=float, default=0.0, help="north of the pad's centre, m")
-    parser.add_argument("--y", type=float, default=0.0, help="east of the pad's centre, m")
-    parser.add_argument("--alt", type=float, default=5.0, help="altitude above ground, m")
-    parser.add_argument("--yaw", type=float, default=0.0, help="yaw, degrees clockwise from north")
-    parser.add_argument("--roll", type=float, default=0.0, help="roll, degrees (right side down)")
-    parser.add_argument("--pitch", type=float, default=0.0, help="pitch, degrees (nose up)")
+    parser.add_argument("--x", type=float, default=0.0, help="vehicle position north of the pad's centre, m (default 0; the camera sits 0.5 m ahead of it)")
+    parser.add_argument("--y", type=float, default=0.0, help="vehicle position east of the pad's centre, m (default 0)")
+    parser.add_argument("--alt", type=float, default=5.0, help="altitude above ground, m (default 5)")
+    parser.add_argument("--yaw", type=float, default=0.0, help="yaw, degrees clockwise from north (default 0)")
+    parser.add_argument("--roll", type=float, default=0.0, help="roll, degrees (right side down; default 0)")
+    parser.add_argument("--pitch", type=float, default=0.0, help="pitch, degrees (nose up; default 0)")
     parser.add_argument("--pad-yaw", type=float, default=0.0,
                         help="the pad's heading, degrees clockwise from north")
-    parser.add_argument("--seed", type=int, default=0, help="world seed (texture, clutter, noise)")
+    parser.add_argument("--seed", type=int, default=0, help="world seed (texture, clutter, noise; default 0)")
     parser.add_argument("--clean", action="store_true",
                         help="plain view: no distractors, shadows, lighting, noise or blur")
     parser.add_argument("--blur", type=float, default=None, help="Gaussian blur sigma, pixels")

@@ -71,8 +71,12 @@ def _missing_target(bench: argparse.ArgumentParser) -> int:
 
 
 def _read_image(path: str) -> Any:
+    import os
+
     import cv2
 
+    if not os.path.isfile(path):  # before OpenCV, which would add a warning line of its own
+        raise ValueError(f"cannot read image {path!r}: no such file")
     frame = cv2.imread(path, cv2.IMREAD_COLOR)
     if frame is None:
         raise ValueError(f"cannot read image {path!r}")

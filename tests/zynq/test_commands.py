@@ -78,7 +78,8 @@ def test_detect_reports_nothing_on_an_empty_image(tmp_path, capsys):
 
 def test_bad_inputs_are_one_line_errors(tmp_path, capsys):
     assert main(["detect", str(tmp_path / "missing.png"), "--altitude", "5"]) == 2
-    assert "cannot read image" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "cannot read image" in err and "no such file" in err
     odd = tmp_path / "odd.png"
     cv2.imwrite(str(odd), np.zeros((100, 130, 3), np.uint8))
     assert main(["vectors", str(odd), "--out", str(tmp_path / "v")]) == 2
