@@ -77,12 +77,16 @@ def run_trial(task: TrialTask) -> tuple[TrialTask, LandingResult]:
     return task, result
 
 
-def stored_settings(out: Path) -> dict:
-    """The settings a campaign in ``out`` was started with (``trials``, ``seed``, ``rig``)."""
+def _stored_meta(out: Path) -> dict:
     meta_path = out / CAMPAIGN_JSON
     if not meta_path.exists():
         raise CampaignError(f"{out} holds no campaign to resume (no {CAMPAIGN_JSON})")
-    return json.loads(meta_path.read_text())["settings"]
+    return json.loads(meta_path.read_text())
+
+
+def stored_settings(out: Path) -> dict:
+    """The settings a campaign in ``out`` was started with (``trials``, ``seed``, ``rig``)."""
+    return _stored_meta(out)["settings"]
 
 
 def _differences(stored: dict, settings: dict) -> list[str]:
@@ -94,13 +98,13 @@ def _differences(stored: dict, settings: dict) -> list[str]:
 def prepare_directory(out: Path, config: CampaignConfig, resume: bool) -> float:
     """Create or check the campaign folder; returns the wall seconds already spent in it."""
     settings = {"trials": config.trials, "seed": config.seed, "rig": asdict(config.rig)}
-    meta_path = out / CAMPAIGN_JSON
     if resume:
-        differences = _differences(stored_settings(out), settings)
+        meta = _stored_meta(out)
+        differences = _differences(meta["settings"], settings)
         if differences:
             raise CampaignError(f"{out} was started with other settings ({'; '.join(differences)})"
                                 ": repeat its options, or choose another --out")
-        return float(json.loads(meta_path.read_text()).get("wall_s", 0.0))
+        return float(meta.get("wall_s", 0.0))
     if out.exists() and any(out.iterdir()):
         raise CampaignError(f"{out} already exists and is not empty: pass --resume to continue it, "
                             "or choose another --out")
