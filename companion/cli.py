@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import re
 import sys
 from collections.abc import Sequence
 
@@ -31,7 +32,18 @@ EXIT_BAD_INPUT = 2
 
 
 class _Parser(argparse.ArgumentParser):
-    """Usage errors as one line (the full usage is one ``--help`` away)."""
+    """Usage errors as one line (the full usage is one ``--help`` away).
+
+    A value such as ``--start -0.9,2.1,7,30`` (a list whose first number is negative, typed
+    with a space as people do) is read as a value, not as an unknown option: argparse counts
+    only plain negative numbers as values, so its matcher is widened to comma lists of them.
+    """
+
+    _NEGATIVE_VALUE = re.compile(r"^-\.?\d[\d.eE+-]*(,[-+]?\.?\d[\d.eE+-]*)*$")
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = self._NEGATIVE_VALUE
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: {message} (see --help)\n")
