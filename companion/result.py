@@ -54,6 +54,14 @@ class LandingResult:
     setpoint_to_mavlink_ms: list[float] = field(default_factory=list)
     telemetry_age_ms: list[float] = field(default_factory=list)  # world from telemetry only
     trajectory: list[TrajectorySample] = field(default_factory=list)
+    # What the world and the errors above follow: "ground_truth" (the built-in vehicle, a
+    # SITL's ground truth) or "estimate" (the autopilot's, a real flight controller).
+    pose_source: str | None = None
+    # (x, y, theta) in the pad's frame, like the errors above: of the true pose when the DUT
+    # said `l:` (what the autopilot's own land then adds is the difference), and of the
+    # autopilot's estimate at touchdown (where it believes it landed).
+    handover_error: tuple[float, float, float] | None = None
+    estimate_error: tuple[float, float, float] | None = None
 
     @property
     def succeeded(self) -> bool:
@@ -77,7 +85,15 @@ class LandingResult:
             },
             "sim_s": _rounded(self.sim_s),
             "wall_s": _rounded(self.wall_s),
+            "pose_source": self.pose_source,
+            "error_at_handover": _error_dict(self.handover_error),
+            "error_estimate": _error_dict(self.estimate_error),
         }
+
+
+def _error_dict(error: tuple[float, float, float] | None) -> dict[str, float | None]:
+    x, y, theta = (None, None, None) if error is None else error
+    return {"x": _rounded(x), "y": _rounded(y), "theta": _rounded(theta)}
 
 
 def _rounded(value: float | None, digits: int = 4) -> float | None:

@@ -7,8 +7,8 @@ options), so ``land`` and ``campaign`` differ only in how many trials they fly:
   MAVLink UDP endpoint on loopback (an ephemeral port); in lockstep the clock's sleep steps it.
   Camera and rangefinder read its true pose.
 - ``fc=URL``: an external autopilot (PX4/ArduPilot SITL, a real flight controller) on the wall
-  clock; camera and rangefinder follow the pose its telemetry reports. The pad sits at the
-  origin of the autopilot's local frame (PX4: where the EKF started, i.e. home). Arming it
+  clock; camera and rangefinder follow the simulator's ground truth where the autopilot sends
+  one (a SITL), else the pose its telemetry estimates (see companion/world_pose.py). Arming it
   needs ``i_understand_this_flies`` (``--i-understand-this-flies``): it may be a real vehicle.
 - ``launch="px4"|"ardupilot"|"builtin"``: a SITL this rig starts (``--px4 PATH``,
   ``--ardupilot PATH``, ``--sitl-process``) and stops again, on the wall clock times
@@ -30,6 +30,8 @@ from typing import TYPE_CHECKING
 from companion.clock import Clock, LockstepClock, WallClock
 from companion.dut_link import DutLink
 from companion.fc import FlightController
+from companion.world_pose import WorldPose
+from protocol.errors import HilLandingError
 from sitl.camera import Camera
 from sitl.pose import Pose
 from sitl.rangefinder import Rangefinder
@@ -46,6 +48,11 @@ BUILTIN = "builtin"
 TWIN = "twin"
 TWIN_PTY = "twin-pty"
 LOCKSTEP_TICK_S = 0.01
+
+
+class RigStartError(HilLandingError):
+    """The rig cannot start a trial: no autopilot answered on its link, or it never became
+    ready to arm. Nothing flew (``hil-landing land`` exits 2 on it, as on bad arguments)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,10 +116,16 @@ class Rig:
     twin_process: "TwinProcess | None" = None  # the twin's own process (twin-pty): fault tests
     launcher: "Launcher | None" = None     # the SITL this rig started
     capture: "CaptureCamera | None" = None  # a real camera, when frames come from one
+    world: WorldPose | None = None         # the pose the world follows (made if not given)
+
+    def __post_init__(self) -> None:
+        if self.world is None:
+            self.world = WorldPose(self.fc, self.clock, self.vehicle)
 
     def pose(self) -> Pose | None:
-        """The pose the world is rendered from: the truth in-process, else telemetry."""
-        return self.vehicle.pose if self.vehicle is not None else self.fc.telemetry.pose
+        """The pose the world is rendered from: the true one where the simulator tells it
+        (the built-in vehicle, a SITL's ground truth), else the autopilot's estimate."""
+        return self.world.pose()
 
 
 @contextmanager

@@ -20,7 +20,7 @@ from companion.dut_link import DutLinkError, DutReply, DutTimeoutError
 from companion.fc import FlightControllerError, Telemetry
 from companion.result import (CRASH, FAILURE, GEOFENCE, LINK_LOST, PAD_LOST, SUCCESS, TIMEOUT,
                               LandingResult, TrajectorySample)
-from companion.rig import Rig, RigConfig, open_rig
+from companion.rig import Rig, RigConfig, RigStartError, open_rig
 from companion.safety import (SafetyConfig, Setpoint, SetpointWatchdog, WatchdogState, clamp,
                               geofence_violation)
 from sitl.pose import Pose, wrap_angle
@@ -95,6 +95,9 @@ class LandingSession:
             else:
                 result.reason = outcome
                 self._abort()
+        except RigStartError:
+            rig.fc.fail_safe()  # on the ground, disarmed: at most stops a setpoint stream
+            raise
         except (FlightControllerError, DutLinkError) as exc:
             log.warning("trial failed: %s", exc)
             result.reason = f"error: {exc}"
@@ -112,11 +115,18 @@ class LandingSession:
 
     def _take_off_to(self, start: StartPose) -> None:
         fc = self.rig.fc
-        self._progress(f"connecting to the vehicle ({self.rig.config.fc})")
-        fc.connect()
-        fc.wait_ready()
-        self._progress("arming, taking off")
-        fc.arm()
+        link = self.rig.launcher.fc_url if self.rig.launcher else self.rig.config.fc
+        self._progress(f"connecting to the vehicle ({link})")
+        try:
+            fc.connect()
+            fc.wait_ready()
+            self._result.pose_source = self.rig.world.anchor(
+                use_ground_truth=self.rig.capture is None)
+            self._progress("arming")
+            fc.arm()
+        except FlightControllerError as exc:
+            raise RigStartError(f"the vehicle on {link} cannot start a trial: {exc}") from exc
+        self._progress("taking off")
         fc.takeoff(start.altitude_m)
         self._progress(f"flying to the start {start}")
         fc.fly_to(start.north_m, start.east_m, start.altitude_m, math.radians(start.yaw_deg))
@@ -156,6 +166,7 @@ class LandingSession:
             reply = self._exchange(pose, now)
             if reply is not None and reply.land:
                 self._progress("DUT: land")
+                self._result.handover_error = self._pad_error(pose)
                 rig.fc.land()
                 return None
             if reply is not None:
@@ -218,13 +229,10 @@ class LandingSession:
         pose = rig.pose()
         self._sample(touchdown_s, pose)
         result.time_s = touchdown_s - trigger_s
-        pad_n, pad_e = self._pad_position()
-        pad_yaw = rig.camera.world.params.pad_yaw_rad
-        dn, de = pose.north_m - pad_n, pose.east_m - pad_e
-        # Errors in the pad's frame: x along its heading (rectangle -> square), y to its right.
-        result.error_x_m = dn * math.cos(pad_yaw) + de * math.sin(pad_yaw)
-        result.error_y_m = -dn * math.sin(pad_yaw) + de * math.cos(pad_yaw)
-        result.error_theta_rad = wrap_angle(pose.yaw_rad - pad_yaw)
+        result.error_x_m, result.error_y_m, result.error_theta_rad = self._pad_error(pose)
+        estimate = rig.world.estimate()
+        if estimate is not None:
+            result.estimate_error = self._pad_error(estimate)
         if rig.vehicle is not None and rig.vehicle.touchdown_speed_mps > self.config.crash_speed_m_s:
             result.reason = CRASH
             return
@@ -265,6 +273,15 @@ class LandingSession:
     def _sample(self, now: float, pose: Pose) -> None:
         self._result.trajectory.append(TrajectorySample(now - self._t0, pose.north_m, pose.east_m,
                                                         pose.altitude_m, pose.yaw_rad))
+
+    def _pad_error(self, pose: Pose) -> tuple[float, float, float]:
+        """(x, y, heading) of ``pose`` in the pad's frame: x along its heading (rectangle ->
+        square), y to its right."""
+        params = self.rig.camera.world.params
+        yaw = params.pad_yaw_rad
+        dn, de = pose.north_m - params.pad_north_m, pose.east_m - params.pad_east_m
+        return (dn * math.cos(yaw) + de * math.sin(yaw), -dn * math.sin(yaw) + de * math.cos(yaw),
+                wrap_angle(pose.yaw_rad - yaw))
 
     def _pad_position(self) -> tuple[float, float]:
         params = self.rig.camera.world.params

@@ -38,6 +38,15 @@ class TrialRow:
     watchdog_trips: int
     sim_s: float
     wall_s: float
+    # What the errors follow ("ground_truth" | "estimate"); the true error when the DUT said
+    # `l:` (the autopilot's own land adds the rest); the estimate's error at touchdown.
+    pose_source: str = ""
+    handover_error_x_m: float = math.nan
+    handover_error_y_m: float = math.nan
+    handover_error_theta_rad: float = math.nan
+    estimate_error_x_m: float = math.nan
+    estimate_error_y_m: float = math.nan
+    estimate_error_theta_rad: float = math.nan
 
     @property
     def succeeded(self) -> bool:
@@ -57,7 +66,15 @@ class TrialRow:
             error_theta_rad=nan if result.error_theta_rad is None else result.error_theta_rad,
             setpoints=result.setpoints, bad_messages=result.bad_messages,
             watchdog_trips=result.watchdog_trips, sim_s=result.sim_s, wall_s=result.wall_s,
+            pose_source=result.pose_source or "",
+            **_error_columns("handover_error", result.handover_error),
+            **_error_columns("estimate_error", result.estimate_error),
         )
+
+
+def _error_columns(prefix: str, error: tuple[float, float, float] | None) -> dict[str, float]:
+    x, y, theta = (math.nan,) * 3 if error is None else error
+    return {f"{prefix}_x_m": x, f"{prefix}_y_m": y, f"{prefix}_theta_rad": theta}
 
 
 COLUMNS = [f.name for f in fields(TrialRow)]

@@ -67,6 +67,14 @@ def render_markdown(summary: dict, rows: Sequence[TrialRow], title: str) -> str:
         e = err[key]
         lines.append(f"| {key} [{unit}] | {_sci(e['mse'])} | {_num(e['rmse'])} | "
                      f"{_num(e['mean_abs'])} | {PAPER['mse'][key]} |")
+    handover = summary.get("error_at_handover", {})
+    if handover and handover["x"]["rmse"] is not None:
+        lines += ["", "At the hand-over (`l:`), before the autopilot's own land: RMSE "
+                  f"x {_num(handover['x']['rmse'])} m, y {_num(handover['y']['rmse'])} m, "
+                  f"theta {_num(handover['theta']['rmse'])} rad."]
+    if summary.get("pose_source"):
+        lines += ["", "Errors measured on: " + ", ".join(summary["pose_source"])
+                  + " (`ground_truth`: the simulator's true pose; `estimate`: the autopilot's)."]
     lines += [
         "", "## Landing time, trigger to touchdown [s]", "",
         "| | mean | median | max | min |", "| --- | ---: | ---: | ---: | ---: |",

@@ -39,10 +39,22 @@ def summarize(rows: Sequence[TrialRow], wall_s: float) -> dict:
             "y": error_stats([r.error_y_m for r in ok]),
             "theta": error_stats([r.error_theta_rad for r in ok]),
         },
+        # The true error when the DUT handed over (`l:`), before the autopilot's own land:
+        # what the camera loop achieved. NaN rows (no hand-over recorded) are left out.
+        "error_at_handover": {
+            "x": error_stats(_finite(r.handover_error_x_m for r in ok)),
+            "y": error_stats(_finite(r.handover_error_y_m for r in ok)),
+            "theta": error_stats(_finite(r.handover_error_theta_rad for r in ok)),
+        },
+        "pose_source": sorted({r.pose_source for r in rows if r.pose_source}),
         "time_s": time_stats([r.time_s for r in ok]),
         "wall_s": wall_s,
         "sim_s": float(sum(r.sim_s for r in rows)),
     }
+
+
+def _finite(values) -> list[float]:
+    return [v for v in values if math.isfinite(v)]
 
 
 def failure_reasons(rows: Sequence[TrialRow]) -> dict[str, int]:

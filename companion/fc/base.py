@@ -15,12 +15,17 @@ from collections.abc import Callable
 from types import TracebackType
 
 from companion.clock import Clock
-from companion.fc.errors import FlightControllerTimeout
+from companion.fc.errors import CommandRejected, FlightControllerTimeout
 from companion.fc.telemetry import LandedState, Telemetry
 
 logger = logging.getLogger(__name__)
 
 TRACE = 5  # log level of per-message traffic, below DEBUG
+# PX4 refuses to arm with TEMPORARILY_REJECTED for its first seconds after boot, even once its
+# pre-arm bit is set (docs/real_autopilots.md): arm() retries that refusal this often ...
+ARM_RETRY_S = 0.5
+ARM_TIMEOUT_S = 20.0  # ... for this long by default
+GROUND_TRUTH_RATE_HZ = 50.0  # asked of a SITL; PX4 and ArduPilot may send it less often
 
 
 class FlightController(ABC):
@@ -64,11 +69,56 @@ class FlightController(ABC):
     def wait_ready(self, timeout_s: float = 60.0, *, need_rangefinder: bool = False) -> None:
         """Wait for a position estimate, attitude, pre-arm checks (and rangefinder messages)."""
 
+    def arm(self, timeout_s: float = ARM_TIMEOUT_S) -> None:
+        """Arm (in the mode the autopilot arms in). A refusal the autopilot calls temporary
+        (still initialising) is retried every ``ARM_RETRY_S`` until ``timeout_s`` has passed;
+        then, or at any other refusal, CommandRejected names the result and what the
+        autopilot last said (STATUSTEXT)."""
+        if not timeout_s >= 0:
+            raise ValueError(f"timeout_s must be >= 0, got {timeout_s}")
+        self.autopilot  # noqa: B018 - NotConnectedError before connect()
+        if self.telemetry.armed:
+            return
+        deadline = self.clock.now() + timeout_s
+        tries = 0
+        while True:
+            tries += 1
+            try:
+                self._arm_once()
+                return
+            except CommandRejected as exc:
+                temporary = exc.result in self._temporary_arm_refusals
+                if not temporary or self.clock.now() + ARM_RETRY_S > deadline:
+                    raise self._explained(exc, tries) from exc
+                logger.info("arming refused (%s), retrying in %g s", exc.result, ARM_RETRY_S)
+            end = self.clock.now() + ARM_RETRY_S
+            while self.clock.now() < end:
+                self.poll()
+                self.clock.sleep(self.poll_interval_s)
+
+    def _explained(self, exc: CommandRejected, tries: int) -> CommandRejected:
+        """``exc`` with the number of tries and the autopilot's last STATUSTEXT added."""
+        said = self.telemetry.status_text
+        text = exc.text + (f"; {tries} tries" if tries > 1 else "") + (
+            f"; the autopilot last said: {said!r}" if said else "")
+        return CommandRejected(exc.command, exc.command_id, exc.result, exc.result_code, text)
+
+    # Refusals of COMPONENT_ARM_DISARM worth retrying (the backend's result names).
+    _temporary_arm_refusals: frozenset[str] = frozenset({"TEMPORARILY_REJECTED"})
+
     @abstractmethod
-    def arm(self) -> None: ...
+    def _arm_once(self) -> None:
+        """One arming request (after switching to the arm mode where one is needed), confirmed
+        from telemetry; CommandRejected when refused."""
 
     @abstractmethod
     def disarm(self) -> None: ...
+
+    @abstractmethod
+    def request_ground_truth(self, rate_hz: float = GROUND_TRUTH_RATE_HZ) -> None:
+        """Ask a SITL for the simulated body's true state (``telemetry.ground_truth``:
+        HIL_STATE_QUATERNION from PX4, SIM_STATE from ArduPilot). A flight controller that has
+        none refuses or stays silent; that is not an error."""
 
     @abstractmethod
     def takeoff(self, altitude_m: float, timeout_s: float = 30.0) -> None:

@@ -10,8 +10,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import TYPE_CHECKING
 
 from sitl.pose import Pose
+
+if TYPE_CHECKING:
+    from companion.fc.ground_truth import GroundTruth
 
 # PX4 reports 0 before takeoff and 65524-65535 cm (wrapped / out of range) after touchdown.
 _FIRST_SENTINEL_CM = 65524
@@ -38,6 +42,8 @@ class Telemetry:
     GLOBAL_POSITION_INT; ``boot_time_s`` is the vehicle's own time since boot (time_boot_ms of
     the latest message that had one), the clock to trust with a sped-up SITL. ``prearm_ok`` is
     SYS_STATUS's pre-arm-check health bit, None while the autopilot does not report it.
+    ``status_text`` is the latest STATUSTEXT, what an arming refusal is explained by.
+    ``ground_truth`` is the simulator's true state (``request_ground_truth()``; SITLs only).
     """
 
     pose: Pose | None = None
@@ -56,6 +62,9 @@ class Telemetry:
     global_position_time_s: float | None = None
     prearm_ok: bool | None = None
     boot_time_s: float | None = None
+    status_text: str | None = None   # the autopilot's latest STATUSTEXT ("Preflight Fail: ...")
+    status_text_time_s: float | None = None
+    ground_truth: GroundTruth | None = None  # a SITL's true state, once requested
 
     @property
     def pose_time_s(self) -> float | None:

@@ -23,11 +23,12 @@ from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from sitl.geo import GeoPoint, geo_from_ned
 from sitl.vehicle.commander import Result
 from sitl.vehicle.personality import px4_custom_mode
 from sitl.vehicle.range_sensor import distance_sensor_cm
 from sitl.vehicle.setpoints import resolve_target
-from sitl.vehicle.streams import PX4_STREAM_RATES_HZ
+from sitl.vehicle.streams import DEFAULT_REQUESTED_RATES_HZ
 from sitl.vehicle.transport import TcpServerLink, UdpLink
 
 if TYPE_CHECKING:
@@ -69,7 +70,6 @@ _CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                  | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                  | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                  | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET)
-_EARTH_RADIUS_M = 6378137.0
 
 
 def _as_int(value: float) -> int:
@@ -109,9 +109,14 @@ class MavlinkEndpoint:
             "LOCAL_POSITION_NED": self._send_local_position,
             "DISTANCE_SENSOR": self._send_distance_sensor, "ALTITUDE": self._send_altitude,
             "HOME_POSITION": self._send_home_position,
+            "HIL_STATE_QUATERNION": self._send_hil_state_quaternion,
+            "SIM_STATE": self._send_sim_state,
             "AUTOPILOT_VERSION": self._send_autopilot_version,
         }
-        self._ids = {name: getattr(mavlink2, f"MAVLINK_MSG_ID_{name}") for name in self._senders}
+        # Only what this personality has: PX4's ground truth is HIL_STATE_QUATERNION,
+        # ArduPilot SITL's is SIM_STATE; asking for the other one is UNSUPPORTED, as there.
+        self._ids = {name: getattr(mavlink2, f"MAVLINK_MSG_ID_{name}") for name in self._senders
+                     if name in self._default_rates or name == "AUTOPILOT_VERSION"}
         self._interval_s: dict[str, float] = {}
         self._next_due: dict[str, float] = {}
         for name, hz in self._default_rates.items():
@@ -283,7 +288,7 @@ class MavlinkEndpoint:
         if not math.isfinite(interval_us):
             return Result.DENIED
         if interval_us == 0:  # back to the default rate
-            hz = self._default_rates[name] or PX4_STREAM_RATES_HZ[name]
+            hz = self._default_rates[name] or DEFAULT_REQUESTED_RATES_HZ[name]
             self._set_interval(name, 1.0 / hz)
         elif interval_us < 0:
             self._set_interval(name, math.inf)
@@ -437,11 +442,8 @@ class MavlinkEndpoint:
         self._mav.local_position_ned_send(self._boot_ms(), x, y, z, vx, vy, vz)
 
     def _latlon_e7(self, north: float, east: float) -> tuple[int, int]:
-        par = self._v.params
-        lat = par.home_lat_deg + math.degrees(north / _EARTH_RADIUS_M)
-        lon = par.home_lon_deg + math.degrees(
-            east / (_EARTH_RADIUS_M * math.cos(math.radians(par.home_lat_deg))))
-        return int(round(lat * 1e7)), int(round(lon * 1e7))
+        point = geo_from_ned(north, east, 0.0, self._v.geo_origin)
+        return int(round(point.lat_deg * 1e7)), int(round(point.lon_deg * 1e7))
 
     def _send_global_position(self) -> None:
         x, y, z = self._v.estimated_position_ned
@@ -464,6 +466,35 @@ class MavlinkEndpoint:
                                      home.north_m, home.east_m, 0.0, [1.0, 0.0, 0.0, 0.0],
                                      0.0, 0.0, 0.0,
                                      int(self._v.time_s * 1e6))
+
+    def _send_hil_state_quaternion(self) -> None:
+        """PX4 SITL's ground truth: the simulated body's true attitude, position and velocity."""
+        v = self._v
+        pose = v.pose
+        point = geo_from_ned(pose.north_m, pose.east_m, pose.down_m, v.geo_origin)
+        p, q, r = v.body_rates
+
+        def cm_s(value: float) -> int:
+            return max(-32768, min(32767, int(round(value * 100.0))))
+
+        vn, ve, vd = v.velocity_ned
+        self._mav.hil_state_quaternion_send(
+            int(v.time_s * 1e6), list(v.attitude_quaternion), p, q, r,
+            int(round(point.lat_deg * 1e7)), int(round(point.lon_deg * 1e7)),
+            int(round(point.alt_amsl_m * 1000.0)), cm_s(vn), cm_s(ve), cm_s(vd), 0, 0, 0, 0, 0)
+
+    def _send_sim_state(self) -> None:
+        """ArduPilot SITL's ground truth (SIM_STATE, common dialect)."""
+        v = self._v
+        pose = v.pose
+        point = geo_from_ned(pose.north_m, pose.east_m, pose.down_m, v.geo_origin)
+        w, x, y, z = v.attitude_quaternion
+        p, q, r = v.body_rates
+        vn, ve, vd = v.velocity_ned
+        self._mav.sim_state_send(
+            w, x, y, z, pose.roll_rad, pose.pitch_rad, pose.yaw_rad, 0.0, 0.0, 0.0, p, q, r,
+            point.lat_deg, point.lon_deg, point.alt_amsl_m, 0.0, 0.0, vn, ve, vd,
+            int(round(point.lat_deg * 1e7)), int(round(point.lon_deg * 1e7)))
 
     def _send_distance_sensor(self) -> None:
         v = self._v

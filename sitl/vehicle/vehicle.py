@@ -24,6 +24,7 @@ from types import TracebackType
 
 import numpy as np
 
+from sitl.geo import GeoPoint
 from sitl.pose import Pose
 from sitl.vehicle.commander import Commander
 from sitl.vehicle.control import Controller
@@ -149,6 +150,12 @@ class SimulatedVehicle:
         p = self._body.p
         roll, pitch, yaw = self.attitude_euler
         return Pose(p[0], p[1], p[2], roll, pitch, yaw)
+
+    @property
+    def geo_origin(self) -> GeoPoint:
+        """Where the world origin (the pad's centre, the local frame's origin) is on Earth."""
+        par = self.params
+        return GeoPoint(par.home_lat_deg, par.home_lon_deg, par.home_alt_amsl_m)
 
     @property
     def home(self) -> Pose:

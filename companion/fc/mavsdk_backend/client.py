@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import json
 import logging
 import math
 import threading
@@ -30,14 +31,17 @@ from typing import Any, TypeVar
 
 from mavsdk.asyncio import Autopilot, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
+from mavsdk.asyncio.plugins.mavlink_direct import (MavlinkDirectAsync, MavlinkDirectError,
+                                                   MavlinkMessage)
 from mavsdk.asyncio.plugins.offboard import (OffboardAsync, OffboardError, PositionNedYaw,
                                              VelocityBodyYawspeed)
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 from companion.clock import Clock
-from companion.fc.base import TRACE, FlightController
+from companion.fc.base import GROUND_TRUTH_RATE_HZ, TRACE, FlightController
 from companion.fc.errors import (FlightControllerConnectionError, FlightControllerError,
                                  FlightControllerTimeout, ModeChangeError, NotConnectedError)
+from companion.fc.ground_truth import GROUND_TRUTH_MESSAGES
 from companion.fc.mavsdk_backend.feed import TelemetryFeed
 from companion.fc.mavsdk_backend.results import command_error, mode_error
 from companion.fc.mavsdk_backend.runner import LoopThread
@@ -64,6 +68,7 @@ _TAKEOFF_MIN_M = 1.0
 _WATCHDOG_PERIOD_S = 0.1  # wall clock: how soon a stalled caller's setpoint is zeroed
 _PACE_SLACK_S = 0.5       # behind real time by more than this: start pacing afresh
 _ZERO = VelocityTarget(0.0, 0.0, 0.0, 0.0, 0.0)
+MAV_CMD_SET_MESSAGE_INTERVAL = 511
 
 
 class MavsdkFlightController(FlightController):
@@ -116,6 +121,9 @@ class MavsdkFlightController(FlightController):
         self._feed: TelemetryFeed | None = None
         self._action: ActionAsync | None = None
         self._offboard: OffboardAsync | None = None
+        self._direct: MavlinkDirectAsync | None = None
+        self._system_id = 1
+        self._following_ground_truth = False
         self._tasks: list[asyncio.Task] = []
         # The target streamed to the autopilot, shared with the loop thread's watchdog.
         self._target_lock = threading.Lock()
@@ -302,10 +310,39 @@ class MavsdkFlightController(FlightController):
         telemetry = TelemetryAsync(system)
         self._action = ActionAsync(system)
         self._offboard = OffboardAsync(system)
+        self._direct = MavlinkDirectAsync(system)
+        self._system_id = await system.get_system_id()
         # asyncio keeps only weak references to tasks: hold them, or they vanish mid-flight
         self._tasks = [*self._feed.start(telemetry), asyncio.get_running_loop().create_task(
             self._watchdog(), name="mavsdk-setpoint-watchdog")]
         return telemetry
+
+    def request_ground_truth(self, rate_hz: float = GROUND_TRUTH_RATE_HZ) -> None:
+        _require_finite(True, rate_hz=rate_hz)
+        name, message_id = GROUND_TRUTH_MESSAGES[self._need_connected().name]
+        # MAVSDK has no telemetry call for it: its MavlinkDirect plugin subscribes to the
+        # message by name and sends the SET_MESSAGE_INTERVAL.
+        request = MavlinkMessage(message_name="COMMAND_LONG", fields_json=json.dumps({
+            "target_system": self._system_id, "target_component": 1,
+            "command": MAV_CMD_SET_MESSAGE_INTERVAL, "confirmation": 0,
+            "param1": message_id, "param2": 1e6 / rate_hz, "param3": 0, "param4": 0,
+            "param5": 0, "param6": 0, "param7": 0}))
+        try:
+            ack = self._await(self._follow_and_request(name, request), f"ground truth ({name})")
+        except (FlightControllerError, MavlinkDirectError) as exc:
+            logger.info("no ground truth (%s) from %s: %s", name, self._name, exc)
+            return
+        result = json.loads(ack.fields_json or "{}").get("result")
+        if result != 0:
+            logger.info("no ground truth (%s) from %s: SET_MESSAGE_INTERVAL result %s", name,
+                        self._name, result)
+
+    async def _follow_and_request(self, name: str, request: MavlinkMessage) -> MavlinkMessage:
+        if not self._following_ground_truth:
+            self._following_ground_truth = True
+            self._tasks.append(asyncio.get_running_loop().create_task(
+                self._feed.follow_ground_truth(self._direct, name), name="mavsdk-ground-truth"))
+        return await self._direct.send_command(request)
 
     def wait_ready(self, timeout_s: float = 60.0, *, need_rangefinder: bool = False) -> None:
         personality = self._need_connected()
@@ -355,10 +392,11 @@ class MavsdkFlightController(FlightController):
                 f"the mode did not appear in HEARTBEAT within {self._mode_timeout_s:g} s") from exc
         logger.info("mode %s", mode)
 
-    def arm(self) -> None:
+    # MAVSDK reports PX4's TEMPORARILY_REJECTED as COMMAND_DENIED.
+    _temporary_arm_refusals = frozenset({"COMMAND_DENIED", "TEMPORARILY_REJECTED"})
+
+    def _arm_once(self) -> None:
         self._need_connected()
-        if self.telemetry.armed:
-            return
         self._action_call("COMPONENT_ARM_DISARM", self._action.arm())
         self._confirm(lambda: self.telemetry.armed is True, "arming")
         logger.info("armed")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import json
 import logging
 import math
 import threading
@@ -20,6 +21,7 @@ from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 
 from companion.clock import Clock
 from companion.fc.base import TRACE
+from companion.fc.ground_truth import ground_truth_from
 from companion.fc.telemetry import LandedState, Telemetry, distance_reading_m, euler_from_quaternion
 from sitl.pose import Pose
 
@@ -84,6 +86,7 @@ class TelemetryFeed:
             ("flight_mode", plugin.subscribe_flight_mode, self._mode),
             ("position", plugin.subscribe_position, self._global),
             ("health", plugin.subscribe_health, lambda h: {"prearm_ok": bool(h.is_armable)}),
+            ("status_text", plugin.subscribe_status_text, self._status_text),
         ]
         return [asyncio.get_running_loop().create_task(self._follow(name, subscribe, fold),
                                                        name=f"mavsdk-{name}")
@@ -101,6 +104,20 @@ class TelemetryFeed:
             if changes:
                 with self._lock:
                     self._telemetry = dataclasses.replace(self._telemetry, **changes)
+
+    async def follow_ground_truth(self, direct: Any, name: str) -> None:
+        """Fold every ``name`` message (HIL_STATE_QUATERNION / SIM_STATE) from MAVSDK's
+        MavlinkDirect plugin into ``ground_truth`` (call on the event loop)."""
+        async for message in direct.subscribe_message(name):
+            try:
+                truth = ground_truth_from(name, json.loads(message.fields_json),
+                                          self._clock.now())
+            except (TypeError, ValueError, KeyError) as exc:
+                logger.debug("ignored a %s message: %s", name, exc)
+                continue
+            if truth is not None:
+                with self._lock:
+                    self._telemetry = dataclasses.replace(self._telemetry, ground_truth=truth)
 
     # ---- one fold per subscription: the Telemetry fields it changes -----------------------
 
@@ -140,6 +157,10 @@ class TelemetryFeed:
         return {"altitude_amsl_m": value.absolute_altitude_m,
                 "relative_altitude_m": value.relative_altitude_m,
                 "global_position_time_s": self._clock.now()}
+
+    def _status_text(self, value: Any) -> dict:
+        text = str(value.text).strip()
+        return {"status_text": text, "status_text_time_s": self._clock.now()} if text else {}
 
     def _pose(self) -> Pose | None:
         if self._position is None or self._attitude is None:

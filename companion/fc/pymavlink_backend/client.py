@@ -17,9 +17,10 @@ from typing import Mapping
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion.clock import Clock
-from companion.fc.base import TRACE, FlightController
+from companion.fc.base import GROUND_TRUTH_RATE_HZ, TRACE, FlightController
 from companion.fc.errors import (CommandRejected, CommandTimeout, FlightControllerError,
                                  FlightControllerTimeout, ModeChangeError, NotConnectedError)
+from companion.fc.ground_truth import GROUND_TRUTH_MESSAGES
 from companion.fc.pymavlink_backend.decode import TelemetryDecoder
 from companion.fc.pymavlink_backend.personality import Personality, personality_for
 from companion.fc.pymavlink_backend.stream import PositionTarget, SetpointStream, VelocityTarget
@@ -297,6 +298,14 @@ class PymavlinkFlightController(FlightController):
         if self._personality.needs_stream_requests:
             self._request_streams()
 
+    def request_ground_truth(self, rate_hz: float = GROUND_TRUTH_RATE_HZ) -> None:
+        _require_finite(True, rate_hz=rate_hz)
+        name, message_id = GROUND_TRUTH_MESSAGES[self._need_personality().name]
+        try:
+            self._command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, 1e6 / rate_hz)
+        except (CommandRejected, CommandTimeout) as exc:
+            logger.info("no ground truth (%s) from %s: %s", name, self._name, exc)
+
     def _request_streams(self) -> None:
         for message, hz in self._stream_rates_hz.items():
             message_id = getattr(mavlink, f"MAVLINK_MSG_ID_{message}")
@@ -364,10 +373,8 @@ class PymavlinkFlightController(FlightController):
             f"within {self._mode_timeout_s:g} s"))
         logger.info(state)
 
-    def arm(self) -> None:
+    def _arm_once(self) -> None:
         personality = self._need_personality()
-        if self.telemetry.armed:
-            return
         if personality.arm_mode is not None:
             self._set_mode(personality.arm_mode)
         self._arm_disarm(True)

@@ -6,6 +6,7 @@ import dataclasses
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from companion.fc.ground_truth import ground_truth_from
 from companion.fc.pymavlink_backend.personality import Personality
 from companion.fc.telemetry import (LandedState, Telemetry, distance_reading_m,
                                     euler_from_quaternion)
@@ -32,6 +33,9 @@ class TelemetryDecoder:
             "EXTENDED_SYS_STATE": self._extended_sys_state,
             "GLOBAL_POSITION_INT": self._global_position,
             "SYS_STATUS": self._sys_status,
+            "STATUSTEXT": self._status_text,
+            "HIL_STATE_QUATERNION": self._ground_truth,
+            "SIM_STATE": self._ground_truth,
         }
 
     def update(self, msg: mavlink.MAVLink_message, now_s: float) -> bool:
@@ -86,6 +90,14 @@ class TelemetryDecoder:
         if not msg.onboard_control_sensors_present & _PREARM_BIT:
             return {"prearm_ok": None}
         return {"prearm_ok": bool(msg.onboard_control_sensors_health & _PREARM_BIT)}
+
+    def _ground_truth(self, msg, now_s: float) -> dict:
+        truth = ground_truth_from(msg.get_type(), msg.to_dict(), now_s)
+        return {} if truth is None else {"ground_truth": truth}
+
+    def _status_text(self, msg, now_s: float) -> dict:
+        text = msg.text.rstrip("\x00").strip()
+        return {"status_text": text, "status_text_time_s": now_s} if text else {}
 
     def _pose(self) -> Pose | None:
         if self._position is None or self._attitude is None:

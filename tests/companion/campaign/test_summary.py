@@ -13,11 +13,14 @@ from companion.campaign.summary import summarize
 import numpy as np
 
 
-def _row(trial: int, outcome: str, ex: float, ey: float, eth: float, t: float) -> TrialRow:
+def _row(trial: int, outcome: str, ex: float, ey: float, eth: float, t: float,
+         handover: tuple[float, float, float] = (math.nan,) * 3) -> TrialRow:
     return TrialRow(trial=trial, seed=trial, start_x_m=1.0, start_y_m=-2.0, start_alt_m=7.0,
                     start_yaw_deg=90.0, outcome=outcome, reason="" if outcome == "success" else "timeout",
                     time_s=t, error_x_m=ex, error_y_m=ey, error_theta_rad=eth, setpoints=10,
-                    bad_messages=0, watchdog_trips=0, sim_s=30.0, wall_s=2.0)
+                    bad_messages=0, watchdog_trips=0, sim_s=30.0, wall_s=2.0,
+                    pose_source="ground_truth", handover_error_x_m=handover[0],
+                    handover_error_y_m=handover[1], handover_error_theta_rad=handover[2])
 
 
 def test_summary_matches_hand_computation() -> None:
@@ -38,7 +41,20 @@ def test_summary_matches_hand_computation() -> None:
     assert s["error"]["theta"]["mean_abs"] == pytest.approx(0.06 / 3)
     assert s["time_s"] == pytest.approx({"mean": 74 / 3, "median": 24.0, "max": 30.0, "min": 20.0})
     assert s["wall_s"] == 5.0 and s["sim_s"] == 120.0
-    assert set(s) == {"trials", "success", "failure", "error", "time_s", "wall_s", "sim_s"}
+    assert set(s) == {"trials", "success", "failure", "error", "error_at_handover",
+                      "pose_source", "time_s", "wall_s", "sim_s"}
+    assert s["error_at_handover"]["x"]["rmse"] is None  # no trial recorded a hand-over
+    assert s["pose_source"] == ["ground_truth"]
+
+
+def test_handover_errors_are_summarised_over_the_trials_that_have_them() -> None:
+    rows = [_row(0, "success", 0.05, 0.0, 0.0, 20.0, handover=(0.03, -0.04, 0.01)),
+            _row(1, "success", 0.05, 0.0, 0.0, 20.0, handover=(-0.01, 0.02, 0.0)),
+            _row(2, "success", 0.05, 0.0, 0.0, 20.0),  # e.g. from an older campaign
+            _row(3, "failure", math.nan, math.nan, math.nan, math.nan, handover=(9.0, 9.0, 9.0))]
+    s = summarize(rows, wall_s=1.0)["error_at_handover"]
+    assert s["x"]["mse"] == pytest.approx((0.0009 + 0.0001) / 2)
+    assert s["y"]["mean_abs"] == pytest.approx(0.03)
 
 
 def test_rows_round_trip_and_torn_last_line_is_dropped(tmp_path) -> None:

@@ -243,3 +243,22 @@ def test_garbage_on_the_link_never_crashes_and_never_invents_a_heartbeat(scripte
     peer.write(bytes(rng.integers(0, 256, size=40, dtype=np.uint8)))  # garbage right before
     fc.connect(timeout_s=3.0)
     assert fc.autopilot == "px4"
+
+
+def test_an_arming_refusal_names_what_the_autopilot_last_said(scripted) -> None:
+    fc, peer = scripted()
+    peer.results[ARM] = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    peer.mav.statustext_send(mavlink.MAV_SEVERITY_CRITICAL, b"Arming denied: ekf2 not ready")
+    with pytest.raises(CommandRejected, match="ekf2 not ready") as refused:
+        fc.arm(timeout_s=1.2)
+    assert refused.value.result == "TEMPORARILY_REJECTED"
+    attempts = [m for _, m in peer.messages("COMMAND_LONG") if m.command == ARM]
+    assert 2 <= len(attempts) <= 4  # every 0.5 s for 1.2 s, then the refusal stands
+
+
+def test_a_final_arming_refusal_is_not_retried(scripted) -> None:
+    fc, peer = scripted()
+    peer.results[ARM] = mavlink.MAV_RESULT_DENIED
+    with pytest.raises(CommandRejected, match="DENIED"):
+        fc.arm(timeout_s=5.0)
+    assert len([m for _, m in peer.messages("COMMAND_LONG") if m.command == ARM]) == 1

@@ -93,10 +93,19 @@ def test_refused_arm_raises_with_the_result_name(make_pair):
     fc, vehicle = make_pair()
     fc.connect(timeout_s=5.0)  # about 4 s before the vehicle is ready to arm, as PX4 is
     with pytest.raises(CommandRejected) as refused:
-        fc.arm()
+        fc.arm(timeout_s=0.0)  # no retries
     assert refused.value.command == "COMPONENT_ARM_DISARM" and refused.value.command_id == 400
     assert refused.value.result == "COMMAND_DENIED" and "COMMAND_DENIED" in str(refused.value)
     assert not vehicle.armed
+
+
+def test_arm_retries_while_the_autopilot_is_still_initialising(make_pair):
+    fc, vehicle = make_pair()
+    fc.connect(timeout_s=5.0)
+    booted = vehicle.time_s
+    fc.arm()  # refused for about 4 s after boot, then accepted
+    assert vehicle.armed and fc.telemetry.armed
+    assert vehicle.time_s >= vehicle.params.arm_ready_after_s > booted
 
 
 def test_arm_takeoff_fly_to_and_land(make_pair):

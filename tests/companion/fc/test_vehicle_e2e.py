@@ -88,7 +88,7 @@ def test_refused_commands_raise_with_the_result_name(pair) -> None:
     fc.connect(timeout_s=10)
     if autopilot == "px4":  # pre-arm checks pass about 4 s after boot
         with pytest.raises(CommandRejected) as info:
-            fc.arm()
+            fc.arm(timeout_s=0.0)  # no retries
         assert (info.value.command, info.value.result) == (
             "COMPONENT_ARM_DISARM", "TEMPORARILY_REJECTED")
         return
@@ -104,6 +104,29 @@ def test_refused_commands_raise_with_the_result_name(pair) -> None:
         fc.arm()
     assert (info.value.command, info.value.result) == ("COMPONENT_ARM_DISARM", "FAILED")
     assert fc.telemetry.mode == "GUIDED" and fc.telemetry.armed is False
+
+
+def test_arm_retries_a_temporary_refusal_until_it_is_accepted(pair) -> None:
+    autopilot, fc, vehicle = pair
+    if autopilot != "px4":
+        pytest.skip("ArduCopter refuses with FAILED until ready: wait_ready() covers that")
+    fc.connect(timeout_s=10)
+    booted = vehicle.time_s
+    fc.arm()  # TEMPORARILY_REJECTED for about 4 s after boot, then ACCEPTED
+    assert vehicle.armed and fc.telemetry.armed
+    assert vehicle.time_s >= vehicle.params.arm_ready_after_s > booted
+
+
+def test_arm_gives_up_at_its_deadline_and_says_so(pair) -> None:
+    autopilot, fc, vehicle = pair
+    if autopilot != "px4":
+        pytest.skip("PX4's temporary refusal")
+    fc.connect(timeout_s=10)
+    started = fc.clock.now()
+    with pytest.raises(CommandRejected) as info:
+        fc.arm(timeout_s=1.5)
+    assert info.value.result == "TEMPORARILY_REJECTED" and "tries" in str(info.value)
+    assert 1.0 <= fc.clock.now() - started < 3.0 and not vehicle.armed
 
 
 def airborne_in_offboard(fc: FlightController) -> None:
