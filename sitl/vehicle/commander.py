@@ -20,6 +20,7 @@ vehicle stops and holds in GUIDED.
 
 from __future__ import annotations
 
+import collections
 import enum
 import logging
 import math
@@ -31,7 +32,9 @@ from sitl.vehicle.setpoints import Target
 
 logger = logging.getLogger(__name__)
 
-_BRAKED_SPEED_MPS = 0.3   # below this a braking vehicle locks its hold position
+_BRAKED_SPEED_MPS = 0.3   # below this a braking vehicle locks its hold position ...
+_BRAKING_MARGIN_S = 0.5   # ... or once braking should be over: a biased velocity estimate
+                          # (PX4 SIH's) may never read that low
 _TAKEOFF_DONE_M = 0.1     # takeoff ends this close below the target altitude
 
 
@@ -75,11 +78,13 @@ class Commander:
         self.behaviour = Behaviour.IDLE
         self.landed = True
         self.target: Target | None = None
+        self._delayed: collections.deque[Target] = collections.deque()  # not yet in effect
         self._selected_mode = self.mode  # PX4 shows it again after landing and disarming
         self._last_setpoint_s = -math.inf
         self._loss_braking = False
         self._failsafe_hold_since: float | None = None
         self._hold: list[float] | None = None
+        self._braked_by_s: float | None = None
         self._takeoff_down_m = 0.0
         self._takeoff_xy: tuple[float, float] | None = None
         self._takeoff_yaw: float | None = None
@@ -189,8 +194,20 @@ class Commander:
         return Result.ACCEPTED
 
     def set_target(self, target: Target) -> None:
-        """A new offboard / GUIDED setpoint (already in the world frame)."""
-        self._last_setpoint_s = target.received_s
+        """A new offboard / GUIDED setpoint (already in the world frame); it takes effect
+        ``setpoint_delay_s`` after it was received."""
+        self._last_setpoint_s = target.received_s  # the stream is alive from its arrival on
+        if self.params.setpoint_delay_s > 0:
+            self._delayed.append(target)
+            return
+        self._apply_target(target)
+
+    def _activate_delayed(self, now_s: float) -> None:
+        delay = self.params.setpoint_delay_s
+        while self._delayed and now_s - self._delayed[0].received_s >= delay:
+            self._apply_target(self._delayed.popleft())
+
+    def _apply_target(self, target: Target) -> None:
         self.target = target
         if not self.armed or self.mode != self.personality.track_mode:
             return
@@ -202,7 +219,10 @@ class Commander:
 
     # ------------------------------------------------------------------ per step
     def update(self, now_s: float, dt: float, pos: list[float], vel: list[float], yaw: float,
-               on_ground: bool) -> Setpoint | None:
+               on_ground: bool, range_m: float | None = None) -> Setpoint | None:
+        """``range_m``: the downward rangefinder's latest valid reading (PX4 lands slower
+        below MPC_LAND_ALT3 when it has one)."""
+        self._activate_delayed(now_s)
         self._update_landed(now_s, dt, on_ground)
         if not self.armed:
             return None
@@ -214,12 +234,15 @@ class Commander:
                             yaw_slew_rad_s=self.params.yaw_rate_max_rad_s)
         if b is Behaviour.TAKEOFF:
             return self._takeoff_setpoint(pos)
-        speed = math.sqrt(vel[0] * vel[0] + vel[1] * vel[1] + vel[2] * vel[2])
-        if self._hold is None and (speed < _BRAKED_SPEED_MPS or self.landed):
+        speed = math.hypot(vel[0], vel[1])  # horizontal: a landing descends meanwhile
+        if self._hold is None and self._braked_by_s is None:
+            self._braked_by_s = now_s + speed / self.params.acc_hor_max_mps2 + _BRAKING_MARGIN_S
+        if self._hold is None and (speed < _BRAKED_SPEED_MPS or self.landed
+                                   or now_s >= self._braked_by_s):
             self._hold = [pos[0], pos[1], pos[2]]
         hold = self._hold
         if b is Behaviour.LAND:
-            down = self._land_speed(-pos[2])
+            down = self._land_speed(-pos[2], range_m)
             if hold is None:
                 return self._auto(vel=(0.0, 0.0, down))
             return self._auto(pos=(hold[0], hold[1], None), vel=(None, None, down))
@@ -240,6 +263,7 @@ class Commander:
     def _start_hold(self, behaviour: Behaviour) -> None:
         self.behaviour = behaviour
         self._hold = None
+        self._braked_by_s = None  # set at the first step of the hold
 
     def _takeoff_setpoint(self, pos: list[float]) -> Setpoint:
         if self._takeoff_xy is None:
@@ -259,11 +283,13 @@ class Commander:
         return Setpoint(acc_hor_max=par.acc_hor_max_mps2, acc_up_max=par.acc_up_max_mps2,
                         acc_down_max=par.acc_down_max_mps2, **fields)
 
-    def _land_speed(self, altitude_m: float) -> float:
+    def _land_speed(self, altitude_m: float, range_m: float | None) -> float:
         par = self.params
         if not self._px4:
             fast = altitude_m > par.ardupilot_land_alt_low_m
             return par.ardupilot_descent_max_mps if fast else par.ardupilot_land_speed_mps
+        if range_m is not None and range_m <= par.land_alt3_m:
+            return par.land_crawl_speed_mps
         if altitude_m >= par.land_alt1_m:
             return par.z_vel_max_down_mps
         if altitude_m <= par.land_alt2_m:

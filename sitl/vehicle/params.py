@@ -2,16 +2,48 @@
 
 One frozen dataclass, units in the names. Limits carry the PX4 parameter they mirror (v1.16
 defaults) so a reader can compare with a real vehicle; ArduPilot-only figures are marked too.
+:meth:`VehicleParams.for_autopilot` gives each personality the airframe and response fitted to
+recordings of the real SITL (tests/data/fidelity, docs/fidelity.md), and optionally the
+estimator errors measured on PX4 SIH.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 GRAVITY_MPS2 = 9.80665
-#: Estimator drift (1 sigma) that reproduces PX4 SIH's observed wander, 0.5-1.5 m over seconds.
+#: Estimator drift (1 sigma) of the earlier PX4-SIH stand-in; the measured one is ESTIMATORS.
 PX4_SIH_DRIFT_MPS = 0.1
+
+# Fitted to PX4 v1.16 SITL's SIH quadrotor (docs/fidelity.md): SIH's own airframe (SIH_MASS 1 kg,
+# SIH_KDV linear drag 1 N per m/s, SIH_T_MAX 5 N and SIH_Q_MAX 0.1 N m per motor, SIH_KDW,
+# SIH_T_TAU) and the velocity, yaw and setpoint timing its recorded steps show; with that drag
+# PX4's velocity loop reaches only about 75 % of a step within 4 s.
+PX4_SIH_RESPONSE = {
+    "mass_kg": 1.0, "inertia_xx_kgm2": 0.025, "inertia_yy_kgm2": 0.025,
+    "inertia_zz_kgm2": 0.030, "arm_length_m": 0.283, "thrust_to_weight": 2.04,
+    "motor_time_constant_s": 0.05, "yaw_moment_per_thrust_m": 0.02,
+    "drag_linear_ns_per_m": 1.0, "drag_quadratic_ns2_per_m2": 0.0, "angular_damping_nms": 0.025,
+    "setpoint_delay_s": 0.1, "xy_vel_gain": 1.3, "xy_vel_integral": 0.2, "z_vel_gain": 3.0,
+    "z_vel_integral": 1.5, "yaw_rate_gain": 1.5, "yaw_att_gain": 1.0,
+    "land_crawl_speed_mps": 0.45,
+}
+# ArduCopter SITL answers a GUIDED velocity step about 0.17 s later than the bare airframe.
+ARDUPILOT_SITL_RESPONSE = {"setpoint_delay_s": 0.17}
+RESPONSES = {"px4": PX4_SIH_RESPONSE, "ardupilot": ARDUPILOT_SITL_RESPONSE}
+# Estimator errors: "default", a good GNSS + IMU estimate; "px4-sih", measured on PX4 v1.16 SIH
+# hovering under zero velocity commands: the velocity estimate off by 0.22 m/s rms
+# horizontally and 0.21 m/s vertically (correlation about 7.5 s) while the position estimate
+# stays within about 0.15 m (0.3 m vertically) of the truth; below 5 m the rangefinder anchors
+# the vertical estimate (its land from 1 m sank at 0.47 m/s as commanded).
+ESTIMATORS = {
+    "default": {},
+    "px4-sih": {"velocity_drift_sigma_mps": 0.22, "vertical_velocity_drift_sigma_mps": 0.21,
+                "velocity_drift_time_constant_s": 7.5, "position_drift_leak_s": 0.2,
+                "position_wander_sigma_m": 0.15, "vertical_position_wander_sigma_m": 0.3,
+                "position_wander_time_constant_s": 15.0, "range_aided_below_m": 5.0},
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,9 +74,22 @@ class VehicleParams:
     velocity_drift_sigma_mps: float = 0.02
     velocity_drift_time_constant_s: float = 5.0
     position_drift_leak_s: float = 30.0
+    vertical_velocity_drift_sigma_mps: float = 0.0   # the same, vertically ...
+    # ... except below this height, where the rangefinder anchors the vertical estimate
+    # (PX4's conditional range aiding: EKF2_RNG_CTRL 1, EKF2_RNG_A_HMAX 5 m); the vertical
+    # errors fade out over the metre above it. 0: never anchored.
+    range_aided_below_m: float = 0.0
+    # A slow wander of the position estimate on its own (a GNSS-anchored estimate: PX4 SIH's
+    # follows the truth within 0.1-0.3 m while its velocity is off), per axis.
+    position_wander_sigma_m: float = 0.0
+    vertical_position_wander_sigma_m: float = 0.0
+    position_wander_time_constant_s: float = 15.0
 
     # --- simulation ---
     physics_rate_hz: float = 200.0
+    # Dead time from a received offboard/GUIDED setpoint to the controller acting on it (the
+    # autopilot's scheduling and setpoint shaping; measured against the real SITLs).
+    setpoint_delay_s: float = 0.0
     # PX4 personality: also send a gimbal HEARTBEAT and gimbal-manager commands at touchdown,
     # as PX4 SITL does (DESIGN), so clients learn to ignore traffic that is not theirs.
     mimic_px4_link_quirks: bool = True
@@ -67,6 +112,8 @@ class VehicleParams:
     takeoff_speed_mps: float = 1.5         # MPC_TKO_SPEED
     takeoff_altitude_m: float = 2.5        # MIS_TAKEOFF_ALT
     land_speed_mps: float = 0.7            # MPC_LAND_SPEED
+    land_alt3_m: float = 1.0               # MPC_LAND_ALT3: below it (rangefinder) ...
+    land_crawl_speed_mps: float = 0.3      # ... descend at MPC_LAND_CRWL
     land_alt1_m: float = 10.0              # MPC_LAND_ALT1: above it descend at MPC_Z_VEL_MAX_DN
     land_alt2_m: float = 5.0               # MPC_LAND_ALT2: below it descend at MPC_LAND_SPEED
     yaw_rate_auto_max_rad_s: float = math.radians(45.0)  # MPC_YAWRAUTO_MAX
@@ -123,6 +170,16 @@ class VehicleParams:
             raise ValueError(f"thrust_to_weight must be > 1 to hover, got {self.thrust_to_weight}")
         if not 0 < self.tilt_max_rad < math.pi / 2:
             raise ValueError(f"tilt_max_rad must be in (0, pi/2), got {self.tilt_max_rad}")
+
+    @classmethod
+    def for_autopilot(cls, autopilot: str, estimator: str = "default") -> "VehicleParams":
+        """The parameters of the ``autopilot`` personality ("px4" | "ardupilot"), fitted to its
+        real SITL, with the ``estimator`` preset (:data:`ESTIMATORS`)."""
+        if autopilot not in RESPONSES:
+            raise ValueError(f"autopilot must be one of {sorted(RESPONSES)}, got {autopilot!r}")
+        if estimator not in ESTIMATORS:
+            raise ValueError(f"estimator must be one of {sorted(ESTIMATORS)}, got {estimator!r}")
+        return replace(cls(), **RESPONSES[autopilot], **ESTIMATORS[estimator])
 
     @property
     def max_motor_thrust_n(self) -> float:

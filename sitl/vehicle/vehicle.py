@@ -56,9 +56,9 @@ class SimulatedVehicle:
                  stream_rates_hz: Mapping[str, float] | None = None,
                  rangefinder: RangefinderParams | None = None,
                  extra_mavlink_urls: Sequence[str] = ()) -> None:
-        self.params = params or VehicleParams()
-        self.rangefinder_params = rangefinder or PX4_SIH_RANGEFINDER
         self.personality = personality_named(autopilot)
+        self.params = params or VehicleParams.for_autopilot(autopilot)
+        self.rangefinder_params = rangefinder or PX4_SIH_RANGEFINDER
         # The first link is the companion's (its TCP client starts the real-time clock); more
         # links, as PX4's ground-station link on 14550, carry the same telemetry and commands.
         urls = ([mavlink_url] if mavlink_url is not None else []) + list(extra_mavlink_urls)
@@ -128,10 +128,15 @@ class SimulatedVehicle:
         self._trial += 1
         par = self.params
         self._gust = GaussMarkov3(par.gust_sigma_mps, par.gust_time_constant_s, self._h, rng)
-        self._vel_drift = GaussMarkov3(par.velocity_drift_sigma_mps,
+        horizontal = par.velocity_drift_sigma_mps
+        self._vel_drift = GaussMarkov3((horizontal, horizontal,
+                                        par.vertical_velocity_drift_sigma_mps),
                                        par.velocity_drift_time_constant_s, self._h, rng)
         self._pos_drift = [0.0, 0.0, 0.0]
         self._rangefinder = Rangefinder(self.rangefinder_params, seed=rng)
+        wander = par.position_wander_sigma_m
+        self._pos_wander = GaussMarkov3((wander, wander, par.vertical_position_wander_sigma_m),
+                                        par.position_wander_time_constant_s, self._h, rng)
         self._range: float | None = None
         self._body.reset(home.north_m, home.east_m, home.yaw_rad)
         self._controller.reset(home.yaw_rad)
@@ -311,23 +316,36 @@ class SimulatedVehicle:
                 self.advance(lag)
             stop_event.wait(min(self._h / speed_factor, 0.005))
 
+    def _vertical_error_scale(self, height_m: float) -> float:
+        """How much of the vertical estimator error shows at ``height_m``: none where the
+        rangefinder anchors it, all from a metre above that."""
+        aided = self.params.range_aided_below_m
+        if aided <= 0.0:
+            return 1.0
+        return min(max(height_m - aided, 0.0), 1.0)
+
     def _step(self) -> None:
         h = self._h
         body, par = self._body, self.params
-        # Estimator: drifting horizontal velocity error and the position error it integrates.
+        # Estimator: a drifting velocity error, the position error it integrates (leaking
+        # away), and a wander of the position estimate of its own.
         dv = self._vel_drift.step()
         leak = 1.0 / par.position_drift_leak_s
         pd = self._pos_drift
         pd[0] += (dv[0] - pd[0] * leak) * h
         pd[1] += (dv[1] - pd[1] * leak) * h
+        pd[2] += (dv[2] - pd[2] * leak) * h
+        pw = self._pos_wander.step()
         p, v = body.p, body.v
-        est_pos = [p[0] + pd[0], p[1] + pd[1], p[2]]
-        est_vel = [v[0] + dv[0], v[1] + dv[1], v[2]]
+        vertical = self._vertical_error_scale(-p[2])
+        est_pos = [p[0] + pd[0] + pw[0], p[1] + pd[1] + pw[1],
+                   p[2] + (pd[2] + pw[2]) * vertical]
+        est_vel = [v[0] + dv[0], v[1] + dv[1], v[2] + dv[2] * vertical]
         self._est_pos, self._est_vel = est_pos, est_vel
         q = body.q
         yaw = math.atan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]))
         t = self._steps * h
-        sp = self.commander.update(t, h, est_pos, est_vel, yaw, body.on_ground)
+        sp = self.commander.update(t, h, est_pos, est_vel, yaw, body.on_ground, self._range)
         if sp is None:
             cmds = [0.0, 0.0, 0.0, 0.0]
             self._controller.reset(yaw)

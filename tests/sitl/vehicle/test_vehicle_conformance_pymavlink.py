@@ -68,13 +68,14 @@ def test_px4_arm_takeoff_offboard_body_velocity_yaw_rate_land_disarm(px4):
     # Yaw rate 30 deg/s for ~4 s: about 120 deg turned (clockwise = positive).
     turned = math.degrees((v.pose.yaw_rad - yaw0) % (2 * math.pi))
     assert 95 < turned < 130
-    # Body-frame velocity is rotated by the current yaw: the ground track follows the heading.
+    # Body-frame velocity is rotated by the current yaw: the ground track follows the heading,
+    # behind it by what turns during PX4 SIH's velocity lag (about 0.9 s at 30 deg/s).
     vn, ve, vd = v.velocity_ned
     track = math.atan2(ve, vn)
-    assert abs(math.remainder(track - v.pose.yaw_rad, 2 * math.pi)) < math.radians(25)
-    assert 1.5 < horizontal_speed(v) < 2.5 and abs(vd) < 0.3
+    assert abs(math.remainder(track - v.pose.yaw_rad, 2 * math.pi)) < math.radians(35)
+    assert 1.2 < horizontal_speed(v) < 2.5 and abs(vd) < 0.3
     lpn = [m for m in px4.received if m.get_type() == "LOCAL_POSITION_NED"][-1]
-    assert math.hypot(lpn.vx, lpn.vy) > 1.5
+    assert math.hypot(lpn.vx, lpn.vy) > 1.2
 
     assert px4.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
     assert px4_mode(px4.heartbeat()) == (4, 6)  # AUTO.LAND
@@ -113,7 +114,11 @@ def test_px4_land_descends_at_mpc_land_speed(px4):
     for _ in range(10):
         px4.run(0.1)
         speeds.append(v.velocity_ned[2])
-    assert abs(sum(speeds) / len(speeds) - v.params.land_speed_mps) < 0.08
+    # Above MPC_LAND_ALT3 at about MPC_LAND_SPEED: 0.57-0.68 m/s on PX4 SIH (docs/fidelity.md)
+    assert abs(sum(speeds) / len(speeds) - v.params.land_speed_mps) < 0.15
+    px4.run_until(lambda: 0.2 < v.pose.altitude_m < 0.8, 10.0)
+    # Below it, with a rangefinder, at the crawl speed MPC_LAND_CRWL
+    assert abs(v.velocity_ned[2] - v.params.land_crawl_speed_mps) < 0.1
 
 
 def test_px4_command_int_takeoff_and_request_message(px4):

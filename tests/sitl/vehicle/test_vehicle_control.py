@@ -160,3 +160,48 @@ def test_offboard_velocity_steps_are_unsmoothed_but_hold_brakes_at_mpc_acc_hor()
     assert max(tilts) < math.radians(25)
     v.advance(5.0)
     assert math.hypot(*v.velocity_ned[:2]) < 0.2
+
+
+# -- the personalities fitted to the real SITLs (docs/fidelity.md) ---------------------------
+
+def test_each_personality_gets_its_fitted_response_and_the_default_estimator():
+    px4 = VehicleParams.for_autopilot("px4")
+    assert (px4.mass_kg, px4.drag_linear_ns_per_m, px4.setpoint_delay_s) == (1.0, 1.0, 0.1)
+    assert px4.velocity_drift_sigma_mps == VehicleParams().velocity_drift_sigma_mps
+    ardupilot = VehicleParams.for_autopilot("ardupilot")
+    assert ardupilot.setpoint_delay_s == pytest.approx(0.17)
+    sih = VehicleParams.for_autopilot("px4", "px4-sih")
+    assert (sih.velocity_drift_sigma_mps, sih.vertical_velocity_drift_sigma_mps) == (0.22, 0.21)
+    with pytest.raises(ValueError, match="estimator"):
+        VehicleParams.for_autopilot("px4", "perfect")
+
+
+def test_a_setpoint_takes_effect_after_the_autopilots_dead_time():
+    v = hovering(VehicleParams(**NO_DRIFT, setpoint_delay_s=0.2))
+    fly_velocity(v, 0.15, (2.0, 0.0, 0.0))      # received, not acted on yet
+    assert abs(v.velocity_ned[0]) < 0.05
+    fly_velocity(v, 0.5, (2.0, 0.0, 0.0))
+    assert v.velocity_ned[0] > 0.3
+
+
+def test_px4_crawls_the_last_metre_down_with_a_rangefinder():
+    v = hovering(VehicleParams(**NO_DRIFT), altitude_m=3.0)
+    v.commander.land(v.time_s)
+    speeds = {}
+    while not v.landed and v.time_s < 60:
+        v.advance(0.1)
+        speeds.setdefault(round(v.pose.altitude_m * 2) / 2, v.velocity_ned[2])
+    assert speeds[2.0] > 0.5                   # MPC_LAND_SPEED above MPC_LAND_ALT3 ...
+    assert speeds[0.5] == pytest.approx(v.params.land_crawl_speed_mps, abs=0.1)  # MPC_LAND_CRWL
+
+
+def test_a_biased_velocity_estimate_does_not_stop_a_hold_from_latching():
+    """PX4 SIH's velocity estimate can read 0.3-0.6 m/s while the vehicle hovers: a hold must
+    still lock its position once braking is over, or it drifts with the estimate's error."""
+    params = VehicleParams.for_autopilot("px4", "px4-sih")
+    v = hovering(params, seed=4)
+    v.commander.land(v.time_s)
+    start = v.pose.position_ned.copy()
+    v.advance(8.0)  # still descending from 10 m
+    moved = math.hypot(*(v.pose.position_ned[:2] - start[:2]))
+    assert not v.landed and moved < 0.6  # held (about error / MPC_XY_P off), not drifting on

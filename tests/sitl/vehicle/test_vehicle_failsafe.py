@@ -18,7 +18,8 @@ def _airborne_in_offboard(px4, forward: float = 3.0) -> None:
     px4.stream_velocity(0.3, forward, 0.0, 0.0, 0.0)
     px4.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6)
     px4.stream_velocity(3.0, forward, 0.0, 0.0, 0.0)
-    assert v.mode == "OFFBOARD" and horizontal_speed(v) > forward - 0.5
+    # PX4 SIH reaches about 75 % of a velocity step within 4 s (its drag; docs/fidelity.md)
+    assert v.mode == "OFFBOARD" and horizontal_speed(v) > 0.6 * forward
 
 
 def test_setpoints_stop_vehicle_brakes_holds_then_lands_and_disarms(px4):
@@ -27,7 +28,7 @@ def test_setpoints_stop_vehicle_brakes_holds_then_lands_and_disarms(px4):
     _airborne_in_offboard(px4)
     t_last = v.time_s
     px4.run(par.offboard_loss_timeout_s - 0.1)
-    assert v.mode == "OFFBOARD" and horizontal_speed(v) > 2.5  # still flying the last setpoint
+    assert v.mode == "OFFBOARD" and horizontal_speed(v) > 1.8  # still flying the last setpoint
     px4.run(0.2 + par.offboard_loss_action_delay_s - 0.2)
     assert horizontal_speed(v) < 2.0  # loss detected: braking
     t_posctl = px4.run_until(lambda: v.mode == "POSCTL", 1.0)
@@ -50,7 +51,8 @@ def test_a_returning_stream_within_the_loss_timeout_resumes_tracking(px4):
     px4.run(v.params.offboard_loss_timeout_s + 0.3)  # lost: braking, still OFFBOARD
     assert v.mode == "OFFBOARD"
     px4.stream_velocity(2.0, 2.0, 0.0, 0.0, 0.0)
-    assert v.mode == "OFFBOARD" and horizontal_speed(v) > 1.5
+    # braking on would have stopped it within these 2 s (PX4 SIH's stop: 37 % in about 1 s)
+    assert v.mode == "OFFBOARD" and horizontal_speed(v) > 1.2
 
 
 def test_offboard_without_stream_is_acked_but_not_entered_when_airborne(px4):
