@@ -164,6 +164,13 @@ class FlightController(ABC):
         pose = self.telemetry.pose
         return -math.inf if pose is None else pose.altitude_m
 
+    def stop_setpoint_stream(self) -> None:
+        """Stop sending setpoints at all and leave the mode as it is, so the autopilot's own
+        setpoint-loss failsafe takes over (companion/fidelity measures it). Not for landings:
+        ``hold()`` is the safe stop."""
+        self.autopilot  # noqa: B018 - NotConnectedError before connect()
+        self._stop_setpoints()
+
     def fail_safe(self) -> None:
         """Best effort, never raises: zero the velocity, then hold (or land, per the backend's
         ``fail_safe_action``); on the ground just stop the setpoints."""

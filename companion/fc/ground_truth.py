@@ -58,11 +58,14 @@ def ground_truth_from(name: str, fields: Mapping[str, Any], now_s: float) -> Gro
         rates = tuple(float(fields[k]) for k in ("rollspeed", "pitchspeed", "yawspeed"))
     elif name == "SIM_STATE":
         w, x, y, z = (fields[k] for k in ("q1", "q2", "q3", "q4"))
-        # lat_int/lon_int (degE7) are a newer extension; older SITLs give degrees as floats.
+        # lat_int/lon_int (degE7) are a newer extension. The float lat/lon are degrees by the
+        # spec, but ArduPilot SITL fills them with degE7 values: a magnitude over 180 says so.
         if fields.get("lat_int") or fields.get("lon_int"):
             lat, lon = fields["lat_int"] / 1e7, fields["lon_int"] / 1e7
         else:
             lat, lon = float(fields["lat"]), float(fields["lon"])
+            if abs(lat) > 180.0 or abs(lon) > 180.0:
+                lat, lon = lat / 1e7, lon / 1e7
         alt = float(fields["alt"])
         velocity = tuple(float(fields[k]) for k in ("vn", "ve", "vd"))
         rates = tuple(float(fields[k]) for k in ("xgyro", "ygyro", "zgyro"))

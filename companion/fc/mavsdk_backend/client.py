@@ -34,11 +34,13 @@ from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
 from mavsdk.asyncio.plugins.mavlink_direct import (MavlinkDirectAsync, MavlinkDirectError,
                                                    MavlinkMessage)
 from mavsdk.asyncio.plugins.offboard import (OffboardAsync, OffboardError, PositionNedYaw,
+                                             VelocityNedYaw,
                                              VelocityBodyYawspeed)
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 from companion.clock import Clock
 from companion.fc.base import GROUND_TRUTH_RATE_HZ, TRACE, FlightController
+from companion.fc.bias import VelocityBiasObserver
 from companion.fc.errors import (FlightControllerConnectionError, FlightControllerError,
                                  FlightControllerTimeout, ModeChangeError, NotConnectedError)
 from companion.fc.ground_truth import GROUND_TRUTH_MESSAGES
@@ -47,7 +49,7 @@ from companion.fc.mavsdk_backend.results import command_error, mode_error
 from companion.fc.mavsdk_backend.runner import LoopThread
 from companion.fc.pymavlink_backend.client import _require_finite
 from companion.fc.pymavlink_backend.personality import ArduCopter, Personality, Px4
-from companion.fc.pymavlink_backend.stream import PositionTarget, VelocityTarget
+from companion.fc.pymavlink_backend.stream import Arrival, PositionTarget, VelocityTarget
 from companion.fc.telemetry import LandedState, Telemetry
 from sitl.pose import wrap_angle
 
@@ -85,17 +87,18 @@ class MavsdkFlightController(FlightController):
                  fresh_s: float = 1.0,
                  position_tolerance_m: float = 0.3,
                  yaw_tolerance_rad: float = 0.05,
-                 speed_tolerance_m_s: float = 0.3,
+                 settle_s: float = 1.0,
                  altitude_tolerance_m: float = 0.3,
                  max_speed_factor: float = 10.0,
-                 fail_safe_action: str = "hold") -> None:
+                 fail_safe_action: str = "hold",
+                 compensate_velocity_bias: bool = True) -> None:
         super().__init__(clock, poll_interval_s)
         _require_finite(True, setpoint_rate_hz=setpoint_rate_hz,
                         setpoint_timeout_s=setpoint_timeout_s, offboard_warmup_s=offboard_warmup_s,
                         call_timeout_s=call_timeout_s, mode_timeout_s=mode_timeout_s,
                         fresh_s=fresh_s, position_tolerance_m=position_tolerance_m,
                         yaw_tolerance_rad=yaw_tolerance_rad,
-                        speed_tolerance_m_s=speed_tolerance_m_s,
+                        settle_s=settle_s,
                         altitude_tolerance_m=altitude_tolerance_m,
                         max_speed_factor=max_speed_factor)
         if fail_safe_action not in ("hold", "land"):
@@ -112,11 +115,13 @@ class MavsdkFlightController(FlightController):
         self._fresh_s = fresh_s
         self._position_tolerance_m = position_tolerance_m
         self._yaw_tolerance_rad = yaw_tolerance_rad
-        self._speed_tolerance_m_s = speed_tolerance_m_s
+        self._settle_s = settle_s
         self._altitude_tolerance_m = altitude_tolerance_m
         self._max_speed = max_speed_factor
         self._fail_safe_action = fail_safe_action
 
+        self._compensate = compensate_velocity_bias
+        self._bias = VelocityBiasObserver()
         self._personality: Personality | None = None
         self._feed: TelemetryFeed | None = None
         self._action: ActionAsync | None = None
@@ -211,12 +216,20 @@ class MavsdkFlightController(FlightController):
         return target
 
     def _setpoint_coro(self, target: Target) -> Coroutine[Any, Any, Any]:
+        """The MAVSDK call for ``target``, with the autopilot's velocity-estimate error added
+        (companion/fc/bias.py): to a velocity, or as a position's velocity feed-forward."""
+        pose = self.telemetry.pose
+        active = self._compensate and pose is not None
         if isinstance(target, VelocityTarget):
+            cf, cr, cd = self._bias.body(pose.yaw_rad) if active else (0.0, 0.0, 0.0)
             return self._offboard.set_velocity_body(VelocityBodyYawspeed(
-                target.forward_m_s, target.right_m_s, target.down_m_s,
+                target.forward_m_s + cf, target.right_m_s + cr, target.down_m_s + cd,
                 math.degrees(target.yaw_rate_rad_s)))
-        return self._offboard.set_position_ned(PositionNedYaw(
-            target.north_m, target.east_m, target.down_m, math.degrees(target.yaw_rad)))
+        yaw_deg = math.degrees(target.yaw_rad)
+        vn, ve, vd = self._bias.bias_ned if active else (0.0, 0.0, 0.0)
+        return self._offboard.set_position_velocity_ned(
+            PositionNedYaw(target.north_m, target.east_m, target.down_m, yaw_deg),
+            VelocityNedYaw(vn, ve, vd, yaw_deg))
 
     def _send(self, now: float, wait: bool) -> None:
         with self._target_lock:
@@ -246,6 +259,7 @@ class MavsdkFlightController(FlightController):
         self._send(self.clock.now(), wait=True)
 
     def _service(self) -> None:
+        self._bias.update(self.telemetry)
         now = self.clock.now()
         if self._target is not None and now - self._last_sent_s >= self._period_s:
             self._send(now, wait=False)
@@ -476,10 +490,11 @@ class MavsdkFlightController(FlightController):
         _require_finite(True, altitude_m=altitude_m)
         target = PositionTarget(north_m, east_m, -altitude_m, wrap_angle(yaw_rad))
 
+        arrival = Arrival(target, self._position_tolerance_m, self._yaw_tolerance_rad,
+                          self._settle_s)
+
         def arrived() -> bool:
-            distance, yaw_error, speed = target.errors(self.telemetry)
-            return (distance <= self._position_tolerance_m and yaw_error <= self._yaw_tolerance_rad
-                    and speed <= self._speed_tolerance_m_s)
+            return arrival(self.telemetry, self.clock.now())
 
         self._fly_position(target, timeout_s, arrived,
                            f"fly_to ({north_m:g}, {east_m:g}, {altitude_m:g} m, yaw "

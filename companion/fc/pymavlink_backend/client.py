@@ -18,12 +18,14 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from companion.clock import Clock
 from companion.fc.base import GROUND_TRUTH_RATE_HZ, TRACE, FlightController
+from companion.fc.bias import VelocityBiasObserver
 from companion.fc.errors import (CommandRejected, CommandTimeout, FlightControllerError,
                                  FlightControllerTimeout, ModeChangeError, NotConnectedError)
 from companion.fc.ground_truth import GROUND_TRUTH_MESSAGES
 from companion.fc.pymavlink_backend.decode import TelemetryDecoder
 from companion.fc.pymavlink_backend.personality import Personality, personality_for
-from companion.fc.pymavlink_backend.stream import PositionTarget, SetpointStream, VelocityTarget
+from companion.fc.pymavlink_backend.stream import (Arrival, PositionTarget, SetpointStream,
+                                                  VelocityTarget)
 from companion.fc.telemetry import Telemetry
 from companion.fc.transport import Transport
 from sitl.pose import wrap_angle
@@ -43,6 +45,7 @@ _RESULT_TEXT = {
     mavlink.MAV_RESULT_COMMAND_LONG_ONLY: "the autopilot wants it as COMMAND_LONG",
     mavlink.MAV_RESULT_COMMAND_INT_ONLY: "the autopilot wants it as COMMAND_INT",
 }
+_TAKEOFF_SHORT_M = 1.0  # a takeoff the autopilot calls done may end this far below the goal
 _IN_PROGRESS_LIMIT_S = 30.0  # an autopilot that keeps saying IN_PROGRESS does not hold us forever
 _NON_AUTOPILOT_TYPES = {mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
                         mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_CAMERA}
@@ -103,12 +106,13 @@ class PymavlinkFlightController(FlightController):
                  fresh_s: float = 1.0,
                  position_tolerance_m: float = 0.3,
                  yaw_tolerance_rad: float = 0.05,
-                 speed_tolerance_m_s: float = 0.3,
+                 settle_s: float = 1.0,
                  altitude_tolerance_m: float = 0.3,
                  stream_rates_hz: Mapping[str, float] | None = None,
                  fail_safe_action: str = "hold",
                  signing_key: bytes | None = None,
-                 signing_link_id: int = 0) -> None:
+                 signing_link_id: int = 0,
+                 compensate_velocity_bias: bool = True) -> None:
         super().__init__(clock, poll_interval_s)
         _require_finite(True, setpoint_rate_hz=setpoint_rate_hz,
                         setpoint_timeout_s=setpoint_timeout_s,
@@ -116,7 +120,7 @@ class PymavlinkFlightController(FlightController):
                         mode_timeout_s=mode_timeout_s, heartbeat_interval_s=heartbeat_interval_s,
                         fresh_s=fresh_s, position_tolerance_m=position_tolerance_m,
                         yaw_tolerance_rad=yaw_tolerance_rad,
-                        speed_tolerance_m_s=speed_tolerance_m_s,
+                        settle_s=settle_s,
                         altitude_tolerance_m=altitude_tolerance_m)
         if not isinstance(command_retries, int) or command_retries < 0:
             raise ValueError(f"command_retries must be an integer >= 0, got {command_retries!r}")
@@ -145,7 +149,7 @@ class PymavlinkFlightController(FlightController):
         self._fresh_s = fresh_s
         self._position_tolerance_m = position_tolerance_m
         self._yaw_tolerance_rad = yaw_tolerance_rad
-        self._speed_tolerance_m_s = speed_tolerance_m_s
+        self._settle_s = settle_s
         self._altitude_tolerance_m = altitude_tolerance_m
         self._stream_rates_hz = rates
         self._fail_safe_action = fail_safe_action
@@ -158,6 +162,8 @@ class PymavlinkFlightController(FlightController):
         self._stream: SetpointStream | None = None  # made when the target is known
         self._last_heartbeat_s = -math.inf
         self._closed = False
+        self._compensate = compensate_velocity_bias
+        self._bias = VelocityBiasObserver()
 
     # ---- state ---------------------------------------------------------------------------
 
@@ -190,6 +196,7 @@ class PymavlinkFlightController(FlightController):
         for chunk in chunks:
             for msg in self._parser_for_chunk().parse_buffer(chunk) or ():
                 self._handle(msg, now)
+        self._bias.update(self.telemetry)
         self._send_due(self.clock.now())
 
     def _parser_for_chunk(self) -> mavlink.MAVLink:
@@ -236,7 +243,8 @@ class PymavlinkFlightController(FlightController):
         self._decoder = TelemetryDecoder(personality)
         self._decoder.update(msg, now)
         self._stream = SetpointStream(self._mav, source, personality.body_velocity_frame,
-                                      self._setpoint_rate_hz, self._setpoint_timeout_s)
+                                      self._setpoint_rate_hz, self._setpoint_timeout_s,
+                                      correction=self._velocity_correction)
 
     # ---- outbound --------------------------------------------------------------------------
 
@@ -247,6 +255,14 @@ class PymavlinkFlightController(FlightController):
             self._last_heartbeat_s = now
         if self._stream is not None:
             self._stream.service(now)
+
+    def _velocity_correction(self, body: bool) -> tuple[float, float, float]:
+        """Added to setpoints: the autopilot's velocity-estimate error (bias.py), in the body
+        frame or NED."""
+        pose = self.telemetry.pose
+        if not self._compensate or pose is None:
+            return (0.0, 0.0, 0.0)
+        return self._bias.body(pose.yaw_rad) if body else self._bias.bias_ned
 
     def _set_stream(self, target: VelocityTarget | PositionTarget | None) -> None:
         self._stream.set(target, self.clock.now())
@@ -399,7 +415,18 @@ class PymavlinkFlightController(FlightController):
             self._set_mode(personality.arm_mode)
         self._command(mavlink.MAV_CMD_NAV_TAKEOFF, *params)
         goal = altitude_m - self._altitude_tolerance_m
-        self._wait_until(lambda: self._altitude() >= goal, timeout_s, lambda: (
+        seen = set()
+
+        def climbed() -> bool:
+            # PX4 ends its takeoff in AUTO.LOITER once within its own acceptance of the AMSL
+            # target, which its drifting altitude estimate may leave half a metre short (seen
+            # on SIH); fly_to() takes it the rest of the way.
+            seen.add(self.telemetry.mode)
+            done_by_autopilot = ("AUTO.TAKEOFF" in seen and self.telemetry.mode == "AUTO.LOITER"
+                                 and self._altitude() >= altitude_m - _TAKEOFF_SHORT_M)
+            return self._altitude() >= goal or done_by_autopilot
+
+        self._wait_until(climbed, timeout_s, lambda: (
             f"takeoff to {altitude_m:g} m: at {self._altitude():.2f} m after {timeout_s:g} s "
             f"(mode {self.telemetry.mode})"))
         logger.info("took off to %.2f m", self._altitude())
@@ -429,10 +456,11 @@ class PymavlinkFlightController(FlightController):
         def errors() -> tuple[float, float, float]:
             return target.errors(self.telemetry)
 
+        arrival = Arrival(target, self._position_tolerance_m, self._yaw_tolerance_rad,
+                          self._settle_s)
+
         def arrived() -> bool:
-            distance, yaw_error, speed = errors()
-            return (distance <= self._position_tolerance_m and yaw_error <= self._yaw_tolerance_rad
-                    and speed <= self._speed_tolerance_m_s)
+            return arrival(self.telemetry, self.clock.now())
 
         self._wait_until(arrived, timeout_s, lambda: (
             "fly_to ({:g}, {:g}, {:g} m, yaw {:.3f} rad): still {:.2f} m and {:.3f} rad away, "

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -32,6 +33,8 @@ _IGNORE_ACCEL = (mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
 MASK_VELOCITY_YAW_RATE = _IGNORE_POSITION | _IGNORE_ACCEL | mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
 MASK_POSITION_YAW = (_IGNORE_VELOCITY | _IGNORE_ACCEL
                      | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
+# A position with a velocity feed-forward: the estimate's velocity error (companion/fc/bias.py)
+MASK_POSITION_VELOCITY_YAW = _IGNORE_ACCEL | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,13 +72,45 @@ class PositionTarget:
         return (distance, abs(wrap_angle(self.yaw_rad - pose.yaw_rad)), math.hypot(*velocity))
 
 
+class Arrival:
+    """Whether the vehicle has arrived at ``target``: within the position and yaw tolerances
+    without a break for ``settle_s``. Not a speed threshold on the velocity estimate: a
+    drifting estimator (PX4 SIH's is off by 0.2-0.5 m/s for seconds) may never read one while
+    the position holds."""
+
+    def __init__(self, target: PositionTarget, position_tolerance_m: float,
+                 yaw_tolerance_rad: float, settle_s: float) -> None:
+        self.target = target
+        self._position_m = position_tolerance_m
+        self._yaw_rad = yaw_tolerance_rad
+        self._settle_s = settle_s
+        self._inside_since: float | None = None
+
+    def __call__(self, telemetry: Telemetry, now_s: float) -> bool:
+        distance, yaw_error, _ = self.target.errors(telemetry)
+        if distance > self._position_m or yaw_error > self._yaw_rad:
+            self._inside_since = None
+            return False
+        if self._inside_since is None:
+            self._inside_since = now_s
+        return now_s - self._inside_since >= self._settle_s
+
+
 Target = VelocityTarget | PositionTarget
 
 
 class SetpointStream:
+    """``correction(body)`` is the autopilot's velocity-estimate error to add to what is sent
+    (companion/fc/bias.py), in the body frame (``body`` True) or NED. Velocity
+    targets carry it added, position targets as their velocity feed-forward, so the autopilot's
+    position hold does not sit off by its estimate's error over its position gain."""
+
     def __init__(self, mav: mavlink.MAVLink, target: tuple[int, int], body_frame: int,
-                 rate_hz: float, timeout_s: float) -> None:
+                 rate_hz: float, timeout_s: float,
+                 correction: Callable[[bool], tuple[float, float, float]] = (
+                     lambda body: (0.0, 0.0, 0.0))) -> None:
         self._mav = mav
+        self._correction = correction
         self._system, self._component = target
         self._body_frame = body_frame
         self._period_s = 1.0 / rate_hz
@@ -106,14 +141,17 @@ class SetpointStream:
                                    now_s - target.given_s)
                     self._stale_reported = True
                 target = VelocityTarget(0.0, 0.0, 0.0, 0.0, target.given_s)
+            cf, cr, cd = self._correction(True)
             self._mav.set_position_target_local_ned_send(
                 boot_ms, self._system, self._component, self._body_frame,
-                MASK_VELOCITY_YAW_RATE, 0.0, 0.0, 0.0, target.forward_m_s, target.right_m_s,
-                target.down_m_s, 0.0, 0.0, 0.0, 0.0, target.yaw_rate_rad_s)
+                MASK_VELOCITY_YAW_RATE, 0.0, 0.0, 0.0, target.forward_m_s + cf,
+                target.right_m_s + cr, target.down_m_s + cd, 0.0, 0.0, 0.0, 0.0,
+                target.yaw_rate_rad_s)
         else:
+            vn, ve, vd = self._correction(False)
             self._mav.set_position_target_local_ned_send(
                 boot_ms, self._system, self._component, mavlink.MAV_FRAME_LOCAL_NED,
-                MASK_POSITION_YAW, target.north_m, target.east_m, target.down_m,
-                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, target.yaw_rad, 0.0)
+                MASK_POSITION_VELOCITY_YAW, target.north_m, target.east_m, target.down_m,
+                vn, ve, vd, 0.0, 0.0, 0.0, target.yaw_rad, 0.0)
         logger.log(TRACE, "sent setpoint %s", target)
         self._last_sent_s = now_s

@@ -62,6 +62,10 @@ def test_sim_state_prefers_its_integer_position_and_takes_old_float_degrees() ->
                                                                            8.545594, 490.0)
     old = fields | {"lat_int": 0, "lon_int": 0}
     assert ground_truth_from("SIM_STATE", old, 0.0).position == GeoPoint(47.5, 8.5, 490.0)
+    # ArduPilot SITL puts degE7 into the float fields (seen on ArduCopter 4.7-dev)
+    scaled = old | {"lat": -353632608.0, "lon": 1491652300.0}
+    position = ground_truth_from("SIM_STATE", scaled, 0.0).position
+    assert (position.lat_deg, position.lon_deg) == pytest.approx((-35.3632608, 149.16523))
 
 
 @pytest.mark.parametrize("name, fields", [

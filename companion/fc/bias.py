@@ -1,0 +1,69 @@
+"""How far the autopilot's velocity estimate is off from the motion its own position shows.
+
+PX4 v1.16 SITL (SIH) flies its velocity setpoints on a velocity estimate that is off by
+0.1-0.6 m/s for seconds at a time (0.22 m/s rms, correlation about 7 s), while its position
+estimate, anchored by GNSS, follows the truth within 0.1-0.3 m (docs/fidelity.md). Told to hold
+zero velocity it then really moves at that error. The position estimate shows the real motion,
+so the error is about ``v_estimate - d(p_estimate)/dt``; the client adds that to every velocity
+setpoint it streams, so the vehicle moves as the DUT asked. An autopilot whose estimate is
+consistent (ArduPilot SITL, the built-in vehicle by default) reads about zero here, and nothing
+changes. The estimate is low-passed and bounded: a GNSS jump nudges it, never flings it.
+"""
+
+from __future__ import annotations
+
+import math
+
+from companion.fc.telemetry import Telemetry
+
+TIME_CONSTANT_S = 0.5   # low-pass of the error (its correlation is seconds)
+LIMIT_M_S = 1.0         # at most this much correction per axis (PX4 SIH: up to 0.6 seen)
+_MAX_GAP_S = 0.5        # position samples further apart than this restart the estimate
+
+
+class VelocityBiasObserver:
+    """Feed :meth:`update` every poll; :meth:`body` is the correction to add to a body-frame
+    (forward, right, down) velocity setpoint."""
+
+    def __init__(self, time_constant_s: float = TIME_CONSTANT_S,
+                 limit_m_s: float = LIMIT_M_S) -> None:
+        if not (time_constant_s > 0 and limit_m_s >= 0):
+            raise ValueError("time_constant_s must be > 0 and limit_m_s >= 0")
+        self._tau = time_constant_s
+        self._limit = limit_m_s
+        self.reset()
+
+    def reset(self) -> None:
+        self.bias_ned = (0.0, 0.0, 0.0)
+        self._last: tuple[float, tuple[float, float, float], tuple[float, float, float]] | None \
+            = None
+
+    def update(self, telemetry: Telemetry) -> None:
+        """Take the newest position sample, if there is one since the last call."""
+        t, pose, velocity = telemetry.position_time_s, telemetry.pose, telemetry.velocity_ned_m_s
+        if t is None or pose is None or velocity is None:
+            return
+        if self._last is not None and t <= self._last[0]:
+            return  # no new sample since the last call
+        position = (pose.north_m, pose.east_m, pose.down_m)
+        last, self._last = self._last, (t, position, velocity)
+        if last is None:
+            return
+        dt = t - last[0]
+        if dt > _MAX_GAP_S:
+            return
+        gain = dt / (self._tau + dt)
+        # the mean velocity estimate over the interval against the displacement it saw
+        self.bias_ned = tuple(
+            _clamp(b + gain * ((v + v0) / 2.0 - (p - p0) / dt - b), self._limit)
+            for b, v, v0, p, p0 in zip(self.bias_ned, velocity, last[2], position, last[1]))
+
+    def body(self, yaw_rad: float) -> tuple[float, float, float]:
+        """The correction in the body frame (forward, right, down) at heading ``yaw_rad``."""
+        bn, be, bd = self.bias_ned
+        c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+        return bn * c + be * s, -bn * s + be * c, bd
+
+
+def _clamp(value: float, limit: float) -> float:
+    return min(max(value, -limit), limit)
