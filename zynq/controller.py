@@ -69,7 +69,7 @@ class ControllerConfig:
     # "body": the altitude is the centre of mass's, the camera is camera_down_m lower.
     altitude_reference: Literal["camera", "body"] = "camera"
     # Gains, named as in the paper.
-    k1_xy: float = 1.8              # 1/s: horizontal speed per metre of error, at most ...
+    k1_xy: float = 1.2              # 1/s: horizontal speed per metre of error, at most ...
     k1_height_m_s: float = 2.5      # ... and at most this / camera height (tilt coupling, below)
     k2_z: float = 0.5               # 1/s: descent speed per metre above H_L
     k3_yaw: float = 1.5             # 1/s: yaw rate (rad/s) per radian of heading error
@@ -78,8 +78,13 @@ class ControllerConfig:
     # heading, bounded.
     ki_ratio: float = 0.25
     integral_limit_m_s: float = 0.3  # bound of the integral's contribution
-    integral_zone_per_m: float = 0.15  # integrate within this * camera height of the pad ...
+    integral_zone_per_m: float = 0.4  # integrate within this * camera height of the pad ...
     integral_zone_rad: float = 0.2  # ... and this close to the heading (no windup while turning)
+    # Altitude hold while aligning (and while the pad is briefly lost): the autopilot's own
+    # altitude hold cannot be trusted with v_z = 0 (PX4 SIH's vertical velocity estimate is off
+    # by 0.2 m/s rms: it climbed 3 m in 16 s of aligning), so the rangefinder holds it.
+    altitude_hold_gain: float = 0.5     # 1/s: down speed per metre above the held altitude
+    altitude_hold_max_m_s: float = 0.5
     # Descent profile.
     descent_min_m_s: float = 0.3    # speed at H_L (PX4 lands at 0.7 m/s after `l:`)
     descent_max_m_s: float = 1.5
@@ -106,7 +111,9 @@ class ControllerConfig:
     land_max_speed_m_s: float = 0.05  # ... and while the pad moves slower than this in the image
     rate_filter_s: float = 0.2      # time constant of that speed estimate
     land_dwell_s: float = 0.3       # all of these for this long (tilt can mask a passing drift)
-    land_window_relax_s: float = 4.0  # both grow by 100 % every this long hovering at H_L
+    land_window_relax_s: float = 4.0  # the window grows by 100 % every this long at H_L ...
+    land_window_relax_max: float = 2.0  # ... up to this factor; the speed limit never grows:
+    # what the vehicle does in the blind last metre is what it was doing at `l:`
     # Pad lost.
     lost_timeout_s: float = 2.0     # hold this long, then abandon descent and climb
     lost_climb_m_s: float = 0.5
@@ -118,9 +125,11 @@ class ControllerConfig:
 
     def __post_init__(self) -> None:
         positive = ("focal_px", "k1_xy", "k1_height_m_s", "k2_z", "k3_yaw", "descent_max_m_s",
+                    "altitude_hold_gain", "altitude_hold_max_m_s",
                     "land_altitude_m", "max_xy_m_s", "max_yaw_rate_deg_s", "max_accel_m_s2",
                     "align_window_m", "align_window_rad", "land_window_m", "land_window_rad",
                     "land_max_speed_m_s", "rate_filter_s", "land_window_relax_s",
+                    "land_window_relax_max",
                     "lost_climb_ceiling_m", "max_dt_s")
         non_negative = ("camera_forward_m", "camera_down_m", "ki_ratio", "integral_limit_m_s",
                         "integral_zone_per_m", "integral_zone_rad", "descent_min_m_s",
@@ -220,6 +229,7 @@ class LandingController:
         self._error: PadError | None = None
         self._error_rate = (0.0, 0.0)      # low-passed d(error)/dt, m/s, body frame
         self._estimate: AltitudeEstimate | None = None
+        self._held_altitude: float | None = None  # what align holds (latched on entry)
 
     def update(self, measurement: PadMeasurement | None, altitude_m: float | None,
                t_s: float) -> ControlCommand:
@@ -264,8 +274,10 @@ class LandingController:
                 logger.info("aligned for %.2f s: descending", cfg.dwell_s)
                 self._stage = DESCEND
                 self._inside_since = None
-            return self._output((vx, vy, 0.0), yaw_rate, dt)
+                self._held_altitude = None
+            return self._output((vx, vy, self._hold_altitude(estimate.altitude_m)), yaw_rate, dt)
 
+        self._held_altitude = None  # descending: a later hold starts from where it is then
         # Reaching H_L (on a fresh reading only, never on a coasted altitude) is latched: the
         # vehicle then holds about H_L, and noise around it must not restart the land dwell.
         if (self._at_h_l_since is None and estimate.measured
@@ -275,7 +287,7 @@ class LandingController:
         at_rest = (self._at_h_l_since is not None
                    and error.distance_m <= cfg.land_window_m * relax
                    and abs(error.heading_rad) <= cfg.land_window_rad
-                   and math.hypot(*self._error_rate) <= cfg.land_max_speed_m_s * relax)
+                   and math.hypot(*self._error_rate) <= cfg.land_max_speed_m_s)
         if self._dwelled(at_rest, t_s, cfg.land_dwell_s):
             logger.info("land at %.2f m: error %.3f m, %.4f rad", estimate.altitude_m,
                         error.distance_m, error.heading_rad)
@@ -321,12 +333,21 @@ class LandingController:
                            _taper(abs(error.heading_rad), cfg.align_window_rad,
                                   cfg.descent_stop_factor))
 
+    def _hold_altitude(self, altitude_m: float) -> float:
+        """Down speed that holds the altitude latched when the hold began."""
+        cfg = self._config
+        if self._held_altitude is None:
+            self._held_altitude = altitude_m
+        return min(max(cfg.altitude_hold_gain * (altitude_m - self._held_altitude),
+                       -cfg.altitude_hold_max_m_s), cfg.altitude_hold_max_m_s)
+
     def _land_relax(self, t_s: float) -> float:
-        """How much the land window and speed limit have widened: the longer the vehicle hovers
-        at H_L the more (drift can keep a vehicle just outside a fixed window forever, and a
-        slightly wider handover beats none)."""
+        """How much the land window has widened: the longer the vehicle hovers at H_L the more,
+        up to ``land_window_relax_max`` (drift can keep a vehicle just outside a fixed window
+        for ever, and a slightly wider hand-over beats none; a moving one does not)."""
         waited = 0.0 if self._at_h_l_since is None else t_s - self._at_h_l_since
-        return 1.0 + waited / self._config.land_window_relax_s
+        cfg = self._config
+        return min(1.0 + waited / cfg.land_window_relax_s, cfg.land_window_relax_max)
 
     def _dwelled(self, inside: bool, t_s: float, dwell_s: float) -> bool:
         """Whether ``inside`` has held without a break for ``dwell_s``."""
@@ -371,7 +392,7 @@ class LandingController:
             logger.info("pad lost at %.2f m, just above H_L, while centred: land",
                         estimate.altitude_m)
             return self._land()
-        vz = 0.0
+        vz = 0.0 if estimate is None else self._hold_altitude(estimate.altitude_m)
         if t_s - self._lost_since >= cfg.lost_timeout_s:
             if self._stage == DESCEND:
                 logger.info("pad lost for %.1f s: descent abandoned, climbing to look for it",
@@ -380,6 +401,7 @@ class LandingController:
                 self._at_h_l_since = None
             if estimate is not None and estimate.altitude_m < cfg.lost_climb_ceiling_m:
                 vz = -cfg.lost_climb_m_s
+                self._held_altitude = None  # found again: hold where the climb got to
         # The P part stops; the integral (the autopilot's drift, as learnt near the pad) stays,
         # so a drifting vehicle does not drift away while the pad is out of sight.
         return self._output((*self._integral, vz), 0.0, dt)

@@ -308,8 +308,20 @@ def test_pad_lost_holds_then_abandons_descent_and_climbs_to_the_ceiling():
     cmd, t = run(ctrl, None, 6.0, 4 * DT, t)
     assert ctrl.stage == "align" and cmd.vz_m_s == pytest.approx(-cfg.lost_climb_m_s)
     assert (cmd.vx_m_s, cmd.vy_m_s, cmd.yaw_rate_deg_s) == (0.0, 0.0, 0.0)
-    cmd, _ = run(ctrl, None, 6.6, 1.0, t)           # above the ceiling: hold
-    assert cmd.vz_m_s == 0.0
+    cmd, _ = run(ctrl, None, 6.6, 1.0, t)           # above the ceiling: hold about there
+    assert abs(cmd.vz_m_s) < 0.05
+
+
+def test_align_holds_its_altitude_with_the_rangefinder():
+    """The autopilot's own altitude hold under v_z = 0 is not enough: PX4 SIH's vertical
+    velocity estimate is off by 0.2 m/s, so the DUT holds the altitude it started aligning at."""
+    ctrl = LandingController(RAW)
+    far = centred(6.0, x_px=200.0)                    # far off the pad: aligning, not descending
+    ctrl.update(far, 6.0, 0.0)
+    for i in range(1, 60):                            # the vehicle climbs 0.5 m ...
+        cmd = ctrl.update(far, 6.0 + 0.5 * i / 59, i * DT)
+    assert ctrl.stage == "align"
+    assert cmd.vz_m_s == pytest.approx(RAW.altitude_hold_gain * 0.5, abs=0.05)  # ... back down
 
 
 def test_non_finite_measurement_counts_as_pad_lost():
@@ -342,7 +354,7 @@ def test_integral_builds_up_only_near_the_pad_and_is_bounded():
     assert first == pytest.approx(p_part + cfg.ki_ratio * gain * p_part * DT)
     assert much_later.vy_m_s == pytest.approx(p_part + cfg.integral_limit_m_s)
     far = LandingController(cfg)
-    run(far, centred(5.0, cfg, x_px=200.0), 5.0, 3.0)   # 1.6 m off: no windup
+    run(far, centred(5.0, cfg, x_px=300.0), 5.0, 3.0)   # 2.4 m off: no windup
     assert far.update(near, 5.0, 3.0).vy_m_s == pytest.approx(first)
 
 

@@ -14,6 +14,7 @@ from sitl.world import World, WorldParams
 from zynq.measurement import PadDetector
 from zynq.pl import FastPipeline, ReferencePipeline
 from zynq.ps import MarkerDetector
+from zynq.ps.detector import MAX_REJECTED_FRAMES
 
 
 def heading_error_deg(a: float, b: float) -> float:
@@ -68,6 +69,7 @@ def test_position_and_heading_match_ground_truth_whenever_the_pad_is_in_view(in_
         # "In view" with a few pixels to spare: a blurred ring touching the border is cut.
         if truth is None or not truth.fully_in_view or margin < 3.0:
             continue
+        detector.reset()  # each pose is a landing of its own: no heading carried over
         found = detector.measure(frame, *expected_sizes_px(altitude))
         assert found is not None, f"pad missed at {altitude:.2f} m"
         assert math.hypot(found.x_px - truth.x_px, found.y_px - truth.y_px) <= 2.0
@@ -141,9 +143,26 @@ def test_strong_lighting_gradient_vignetting_and_noise() -> None:
         truth = camera.ground_truth(pose)
         if truth is None or not truth.fully_in_view or ring_margin_px(camera, pose) < 3.0:
             continue
+        detector.reset()  # unrelated poses: no heading carried over
         found = detector.measure(camera.render(pose), *expected_sizes_px(float(altitude)))
         assert found is not None
         assert math.hypot(found.x_px - truth.x_px, found.y_px - truth.y_px) <= 2.0
         assert heading_error_deg(found.theta_rad, truth.theta_rad) <= 1.0
         checked += 1
     assert checked >= 5
+
+
+def test_a_heading_jump_is_a_misread_unless_it_persists(cameras) -> None:
+    camera, sizes = cameras[0], expected_sizes_px(3.0)
+    facing = {yaw: camera.render(Pose.from_cli(0.0, 0.0, 3.0, yaw, 0.0, 0.0)) for yaw in (0, 90)}
+    detector = MarkerDetector()
+    first = detector.measure(facing[0], *sizes)
+    assert first is not None
+    # the pad turned 90 degrees in one frame: it did not, the frame was misread
+    assert detector.measure(facing[90], *sizes) is None
+    assert detector.prior_heading_rad == first.theta_rad
+    # ... but a full pad that keeps saying so wins: the prior was the wrong one
+    seen = [detector.measure(facing[90], *sizes) for _ in range(MAX_REJECTED_FRAMES)]
+    assert seen[-1] is not None
+    assert heading_error_deg(seen[-1].theta_rad, first.theta_rad) == pytest.approx(90.0, abs=1.0)
+    assert heading_error_deg(detector.prior_heading_rad, seen[-1].theta_rad) < 0.01

@@ -5,11 +5,14 @@ the rectangle leaves the image; the square alone then gives the pad (:mod:`zynq.
 but only while a recent heading is known to resolve its 90-degree symmetry: the detector keeps
 the last reported heading (full pad or square-only), forgets it after ``max_gap_frames`` frames
 without the pad, and :meth:`MarkerDetector.reset` (the firmware calls it on ``T111``) clears it.
+While it is known, a full pad whose heading jumps 45 degrees or more from it is taken for a
+misread and dropped, unless it says so for several frames in a row (then the prior was wrong).
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +25,8 @@ from zynq.ps.geometry import PadGeometry
 from zynq.ps.square import SquareFinder, SquareMatch, SquareParams
 
 logger = logging.getLogger(__name__)
+MAX_HEADING_JUMP_RAD = math.pi / 4  # half the square's symmetry: beyond it, a misread ...
+MAX_REJECTED_FRAMES = 5  # ... unless the full pad says so this many frames in a row
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,6 +73,7 @@ class MarkerDetector:
         """Forget the heading prior (a fresh landing): square-only needs a full pad first."""
         self._prior_theta: float | None = None
         self._missed = 0
+        self._rejected = 0  # full pads in a row whose heading jumped from the prior
 
     @property
     def prior_heading_rad(self) -> float | None:
@@ -78,6 +84,14 @@ class MarkerDetector:
         pl = self.pipeline.run(frame)
         height, width = frame.shape[:2]
         match = self.classifier.match(pl.table, ring_px, square_px, (width, height))
+        if match is not None and not self._consistent(match.theta_rad):
+            self._rejected += 1
+            if self._rejected < MAX_REJECTED_FRAMES:
+                logger.info("full pad at %.0f deg dropped: the heading was %.0f deg a frame ago",
+                            math.degrees(match.theta_rad), math.degrees(self._prior_theta or 0.0))
+                match = None
+        if match is not None:
+            self._rejected = 0
         square = None
         if match is None and self._prior_theta is not None:
             square = self.square_finder.match(pl.table, pl.binary, frame, square_px,
@@ -92,6 +106,16 @@ class MarkerDetector:
         logger.log(5, "%d objects, pad %s", len(pl.table),
                    "found" if match else "square only" if square else "not found")
         return Detection(pl, match, ring_px, square_px, square)
+
+    def _consistent(self, theta_rad: float) -> bool:
+        """Whether a full pad's heading can follow the prior: the vehicle turns a few degrees
+        a frame, so a jump of 45 degrees or more is a misread (once, on the built-in vehicle,
+        a rectangle half out of view at H_L read the pad 90 degrees off, and the square-only
+        mode then followed it down)."""
+        if self._prior_theta is None:
+            return True
+        jump = (theta_rad - self._prior_theta + math.pi) % (2.0 * math.pi) - math.pi
+        return abs(jump) < MAX_HEADING_JUMP_RAD
 
     def measure(self, frame: np.ndarray, ring_px: int, square_px: int) -> PadMeasurement | None:
         return self.detect(frame, ring_px, square_px).measurement
