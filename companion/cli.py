@@ -26,6 +26,7 @@ COMMAND_MODULES = (
     "zynq.commands",
     "zynq.twin_commands",
     "companion.commands",
+    "companion.fidelity.commands",
 )
 
 EXIT_BAD_INPUT = 2

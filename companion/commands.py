@@ -39,6 +39,10 @@ def _add_rig_arguments(parser: argparse.ArgumentParser) -> None:
     rig.add_argument("--drift", type=float, default=None, metavar="M_S",
                      help="estimator drift of the built-in vehicle, m/s (1 sigma; its default "
                           "is in docs/vehicle.md)")
+    rig.add_argument("--estimator", choices=("default", "px4-sih"), default="default",
+                     help="estimator errors of the built-in vehicle: a good GNSS estimate "
+                          "(default), or those measured on PX4 v1.16 SITL's SIH (velocity off "
+                          "by 0.2 m/s for seconds at a time; docs/fidelity.md)")
     rig.add_argument("--clean", action="store_true",
                      help="a plain world: no ground texture noise, distractors or sensor noise")
     sitl = parser.add_argument_group(
@@ -75,7 +79,7 @@ def _rig_config(args: argparse.Namespace):
             ("builtin", None) if args.sitl_process else (None, None)))
     return RigConfig(fc=args.fc, fc_backend=args.fc_backend, autopilot=args.autopilot,
                      dut=args.dut, lockstep=args.lockstep, clean=args.clean,
-                     drift_m_s=args.drift, launch=launch, launch_path=path,
+                     drift_m_s=args.drift, estimator=args.estimator, launch=launch, launch_path=path,
                      speed_factor=args.speed_factor, camera=args.camera,
                      signing_key=args.signing_key,
                      i_understand_this_flies=args.i_understand_this_flies)

@@ -35,6 +35,7 @@ from protocol.errors import HilLandingError
 from sitl.camera import Camera
 from sitl.pose import Pose
 from sitl.rangefinder import Rangefinder
+from sitl.vehicle.params import ESTIMATORS
 
 if TYPE_CHECKING:
     from companion.camera_source import CaptureCamera
@@ -48,6 +49,7 @@ BUILTIN = "builtin"
 TWIN = "twin"
 TWIN_PTY = "twin-pty"
 LOCKSTEP_TICK_S = 0.01
+REALTIME_FINEST_M_PX = 0.002  # the world's finest ground map in real time (see open_rig)
 
 
 class RigStartError(HilLandingError):
@@ -65,6 +67,7 @@ class RigConfig:
     clean: bool = False           # world without noise and clutter
     frame_rate_hz: float = 25.0
     drift_m_s: float | None = None  # built-in vehicle's estimator drift (1 sigma); None: default
+    estimator: str = "default"    # built-in vehicle's estimator errors: "default" | "px4-sih"
     launch: str | None = None     # "px4" | "ardupilot" | "builtin": a SITL the rig starts
     launch_path: str | None = None  # PX4 checkout or arducopter binary
     speed_factor: float = 1.0     # of a launched SITL
@@ -89,6 +92,12 @@ class RigConfig:
                              "by this command and may be a real vehicle; pass "
                              "--i-understand-this-flies to fly it (geofence and speed limits "
                              "stay on)")
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f"estimator must be one of {', '.join(ESTIMATORS)}, "
+                             f"got {self.estimator!r}")
+        if self.estimator != "default" and not self.in_process:
+            raise ValueError("--estimator sets the built-in vehicle's estimator; it has no "
+                             "effect on an external autopilot")
         if self.drift_m_s is not None and not 0.0 <= self.drift_m_s <= 2.0:
             raise ValueError(f"drift must be within 0..2 m/s, got {self.drift_m_s}")
         if not 1.0 <= self.frame_rate_hz <= 120.0:
@@ -160,7 +169,7 @@ def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
             fc = open_flight_controller("udpin://127.0.0.1:0", clock,
                                         backend=config.fc_backend)
             stack.callback(fc.close)
-            params = VehicleParams()
+            params = VehicleParams.for_autopilot(config.autopilot, config.estimator)
             if config.drift_m_s is not None:
                 params = replace(params, velocity_drift_sigma_mps=config.drift_m_s)
             vehicle = SimulatedVehicle(params, autopilot=config.autopilot,
@@ -176,7 +185,14 @@ def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
                                         **fc_options)
             stack.callback(fc.close)
 
-        world = World(WorldParams.clean() if config.clean else WorldParams(), seed=world_rng)
+        world_params = WorldParams.clean() if config.clean else WorldParams()
+        if not config.is_lockstep:
+            # In real time no frame may wait for a ground map to bake: the finest level
+            # (1 mm/px, used below about 1.3 m) took up to 1 s a map here, and the last metre
+            # wanders over several. 2 mm/px there blurs only the ground's finest texture.
+            world_params = replace(world_params, finest_m_px=REALTIME_FINEST_M_PX,
+                                   levels=world_params.levels - 1)
+        world = World(world_params, seed=world_rng)
         camera = Camera(CameraParams(), world)
         rangefinder = Rangefinder(seed=range_rng)
         dut, twin_process = _open_dut(config, stack)

@@ -9,6 +9,7 @@ exception, Ctrl-C, a dead link), the vehicle is left holding or landing, never f
 
 from __future__ import annotations
 
+import collections
 import logging
 import math
 import time
@@ -17,12 +18,13 @@ from dataclasses import dataclass, field
 
 from companion.campaign.starts import StartPose
 from companion.dut_link import DutLinkError, DutReply, DutTimeoutError
-from companion.fc import FlightControllerError, Telemetry
+from companion.fc import FlightControllerError, LandedState, Telemetry
 from companion.result import (CRASH, FAILURE, GEOFENCE, LINK_LOST, PAD_LOST, SUCCESS, TIMEOUT,
                               LandingResult, TrajectorySample)
 from companion.rig import Rig, RigConfig, RigStartError, open_rig
 from companion.safety import (SafetyConfig, Setpoint, SetpointWatchdog, WatchdogState, clamp,
                               geofence_violation)
+from companion.world_pose import ESTIMATE, GROUND_TRUTH
 from sitl.pose import Pose, wrap_angle
 from sitl.rangefinder import Rangefinder
 
@@ -30,6 +32,7 @@ log = logging.getLogger(__name__)
 
 Progress = Callable[[str], None]
 DISTANCE_FRESH_S = 0.5  # a DISTANCE_SENSOR older than this: the autopilot stopped publishing it
+WARM_HEIGHTS_M = (8.0, 6.0, 4.5, 3.2, 2.4, 1.8, 1.4, 1.1, 0.9, 0.7)  # of the world warm-up
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,6 +46,9 @@ class SessionConfig:
     hold_before_land_s: float = 2.0  # after an abort: hold this long, then land
     touchdown_timeout_s: float = 30.0
     crash_speed_m_s: float = 2.5   # vertical speed at touchdown above this is a crash
+    contact_altitude_m: float = 0.05  # the true centre of mass this low: on the ground
+    final_descent_m_s: float = 0.7   # after `l:`, down to the ground (PX4's MPC_LAND_SPEED)
+    feed_forward_s: float = 0.5      # ... horizontally at the mean DUT setpoint of this long
     trajectory_every_s: float = 0.2
     silent_dut_timeout_s: float = 0.05  # wall wait per frame once the DUT has stopped answering
 
@@ -51,12 +57,22 @@ def dut_altitude_m(telemetry: Telemetry | None, pose: Pose, rangefinder: Rangefi
                    now: float, fresh_s: float = DISTANCE_FRESH_S) -> float | None:
     """The altitude to tell the DUT: the autopilot's own DISTANCE_SENSOR when it publishes one
     (a reading within ``fresh_s``; None while that reading is invalid), else the simulated
-    rangefinder at ``pose`` (the true pose in-process, the reported one otherwise).
-    ``telemetry`` is None with the built-in vehicle in this process."""
+    rangefinder at ``pose``. ``telemetry`` is None where the world follows a true pose (the
+    built-in vehicle, a SITL's ground truth): the simulated rangefinder then measures it."""
     if (telemetry is not None and telemetry.distance_time_s is not None
             and now - telemetry.distance_time_s <= fresh_s):
         return telemetry.distance_m
     return rangefinder.measure(pose)
+
+
+def _horizontal_mean(recent: "collections.deque[tuple[float, Setpoint]]",
+                     since_s: float) -> tuple[float, float]:
+    """The mean (forward, right) of the setpoints accepted since ``since_s`` (0, 0 if none)."""
+    chosen = [sp for t, sp in recent if t >= since_s]
+    if not chosen:
+        return 0.0, 0.0
+    return (sum(sp.forward_m_s for sp in chosen) / len(chosen),
+            sum(sp.right_m_s for sp in chosen) / len(chosen))
 
 
 def fly_trial(rig_config: RigConfig, start: StartPose, *, seed: int = 0,
@@ -82,6 +98,7 @@ class LandingSession:
         self._dut_silent = False  # the last exchange timed out: do not wait long again
         self._result = LandingResult(outcome=FAILURE)
         self._t0 = 0.0
+        self._feed_forward = (0.0, 0.0)  # body (forward, right) m/s of the final descent
 
     def fly(self, start: StartPose) -> LandingResult:
         rig, result = self.rig, self._result
@@ -122,6 +139,8 @@ class LandingSession:
             fc.wait_ready()
             self._result.pose_source = self.rig.world.anchor(
                 use_ground_truth=self.rig.capture is None)
+            if not self.rig.config.is_lockstep and self.rig.capture is None:
+                self._warm_world(start)
             self._progress("arming")
             fc.arm()
         except FlightControllerError as exc:
@@ -132,6 +151,18 @@ class LandingSession:
         fc.fly_to(start.north_m, start.east_m, start.altitude_m, math.radians(start.yaw_deg))
         fc.start_offboard()
         self._stream_zero(self.config.hover_before_trigger_s)
+
+    def _warm_world(self, start: StartPose) -> None:
+        """Bake now, on the ground, the ground maps the descent over the pad will need: in real
+        time a frame must not wait for them (a bake takes 60-400 ms here, and the last metres
+        need several in a row; a stall of 1.7 s once let the vehicle sink blind past H_L)."""
+        params = self.rig.camera.world.params
+        for height in sorted({start.altitude_m, *WARM_HEIGHTS_M}, reverse=True):
+            # facing as it starts, and as it ends (on the pad's heading)
+            for yaw in (math.radians(start.yaw_deg), params.pad_yaw_rad):
+                self.rig.camera.render_gray(Pose(params.pad_north_m, params.pad_east_m,
+                                                 -height, 0.0, 0.0, yaw))
+            self.rig.fc.poll()  # keep the link's heartbeat going meanwhile
 
     def _trigger(self) -> float:
         self._progress("triggering the DUT (T111)")
@@ -144,6 +175,7 @@ class LandingSession:
         clock, safety = rig.clock, cfg.safety
         watchdog = SetpointWatchdog(safety, trigger_s)
         period = 1.0 / rig.config.frame_rate_hz
+        recent: collections.deque[tuple[float, Setpoint]] = collections.deque(maxlen=50)
         pad_seen_s = trigger_s
         next_sample = trigger_s
         while True:
@@ -167,13 +199,14 @@ class LandingSession:
             if reply is not None and reply.land:
                 self._progress("DUT: land")
                 self._result.handover_error = self._pad_error(pose)
-                rig.fc.land()
+                self._feed_forward = _horizontal_mean(recent, now - cfg.feed_forward_s)
                 return None
             if reply is not None:
                 checked = clamp(Setpoint(reply.vx_m_s, reply.vy_m_s, reply.vz_m_s,
                                          reply.yaw_rate_deg_s), safety)
                 if checked is not None:
                     watchdog.accept(checked, now)
+                    recent.append((now, checked))
                     result.frame_to_setpoint_ms.append(reply.latency_s * 1e3)
             setpoint, state = watchdog.output(now)
             result.watchdog_trips = watchdog.trips
@@ -191,7 +224,11 @@ class LandingSession:
 
     def _exchange(self, pose: Pose, now: float) -> DutReply | None:
         rig = self.rig
-        telemetry = None if rig.vehicle is not None else rig.fc.telemetry
+        # A simulator's true pose: the simulated rangefinder on the camera mount, consistent
+        # with the rendered view (PX4 SIH's and ArduPilot's sensors measure from the centre of
+        # mass, 0.1 m above the camera: that skewed the DUT's metres by 10-20 % near H_L).
+        # Only a real flight controller's own DISTANCE_SENSOR is the sensor of record.
+        telemetry = rig.fc.telemetry if self._result.pose_source == ESTIMATE else None
         distance = dut_altitude_m(telemetry, pose, rig.rangefinder, now)
         if distance is not None:
             self._altitude_m = distance
@@ -223,11 +260,15 @@ class LandingSession:
         return reply
 
     def _touch_down(self, trigger_s: float) -> None:
+        """Descend to the ground (the landing time ends at contact), hand over to the
+        autopilot's land mode there, and wait for it to disarm; the errors are those of the
+        pose at rest."""
         rig, result = self.rig, self._result
+        touchdown_s = self._descend_to_contact()
+        rig.fc.land()
         rig.fc.wait_landed(self.config.touchdown_timeout_s)
-        touchdown_s = rig.clock.now()
         pose = rig.pose()
-        self._sample(touchdown_s, pose)
+        self._sample(rig.clock.now(), pose)
         result.time_s = touchdown_s - trigger_s
         result.error_x_m, result.error_y_m, result.error_theta_rad = self._pad_error(pose)
         estimate = rig.world.estimate()
@@ -239,6 +280,37 @@ class LandingSession:
         result.outcome = SUCCESS
         self._progress(f"landed: error x={result.error_x_m:+.3f} m y={result.error_y_m:+.3f} m "
                        f"theta={math.degrees(result.error_theta_rad):+.2f} deg")
+
+    def _descend_to_contact(self) -> float:
+        """The last stretch, below where the camera sees the pad: descend at the land speed,
+        horizontally at the DUT's last setpoints (what it had learnt the vehicle needs to stay
+        put: the drift of the autopilot's estimate, as seen by the camera), until the
+        autopilot itself says the vehicle is on the ground. Returns when it touched down: the
+        true pose at the ground where there is one, else that landed state.
+
+        Why not the autopilot's land mode from H_L: it holds its own position estimate for the
+        whole way down (PX4: a 0.3 m/s crawl below 1 m), and PX4 SIH's estimate was seen
+        converging on the truth at 0.25 m/s meanwhile, dragging the vehicle 0.2-0.7 m off the
+        pad (docs/real_autopilots.md)."""
+        rig, cfg = self.rig, self.config
+        forward, right = self._feed_forward
+        deadline = rig.clock.now() + cfg.touchdown_timeout_s
+        next_sample = rig.clock.now()
+        contact_s = None
+        while rig.clock.now() < deadline:
+            rig.fc.send_velocity_body(forward, right, cfg.final_descent_m_s, 0.0)
+            rig.fc.poll()
+            now, pose, tel = rig.clock.now(), rig.pose(), rig.fc.telemetry
+            if pose is not None and now >= next_sample:
+                self._sample(now, pose)
+                next_sample = now + cfg.trajectory_every_s
+            if (contact_s is None and self._result.pose_source == GROUND_TRUTH
+                    and pose is not None and pose.altitude_m <= cfg.contact_altitude_m):
+                contact_s = now
+            if tel.landed_state == LandedState.ON_GROUND or tel.armed is False:
+                return now if contact_s is None else contact_s
+            rig.clock.sleep(0.02)
+        return rig.clock.now()  # wait_landed() reports the timeout with where the vehicle is
 
     def _abort(self) -> None:
         """Stop offboard and hold, then land: the vehicle must not fly on."""
