@@ -16,6 +16,7 @@ less where it believed it stood at the anchor), for the estimate's own landing e
 from __future__ import annotations
 
 import logging
+import math
 from typing import TYPE_CHECKING
 
 from companion.clock import Clock
@@ -32,6 +33,45 @@ GROUND_TRUTH = "ground_truth"
 ESTIMATE = "estimate"
 GROUND_TRUTH_WAIT_S = 2.0   # how long a SITL gets to send its first ground truth
 GROUND_TRUTH_STALE_S = 0.5  # older than this: the truth stopped coming (no pose, not a guess)
+SMOOTHING_S = 0.5           # of the true position's encoding steps (PositionSmoother)
+SMOOTH_RESET_M = 0.3        # a reading this far from the prediction restarts the smoothing
+MAX_AHEAD_S = 0.1           # a sample is carried forward by its velocity at most this long
+
+
+class PositionSmoother:
+    """The true position without the steps of its encoding. SITLs send it as degE7 integers:
+    1.1 cm north, 0.75 cm east here, so a slowly moving vehicle jumps a centimetre at a time;
+    rendered as it comes, the pad jumps in the image and the DUT's speed estimate (a 0.2 s
+    low-pass of the pad's motion) spikes past its 0.05 m/s hand-over limit at every step
+    (ArduCopter hovered at H_L for 100 s that way). The same messages carry the exact velocity:
+    each sample is predicted from the last by it, then pulled toward the new reading with a
+    time constant of ``time_constant_s``, which averages the steps away without lag."""
+
+    def __init__(self, time_constant_s: float = SMOOTHING_S, reset_m: float = SMOOTH_RESET_M,
+                 max_gap_s: float = GROUND_TRUTH_STALE_S) -> None:
+        self._tau, self._reset_m, self._max_gap_s = time_constant_s, reset_m, max_gap_s
+        self._state: tuple[float, tuple[float, float, float], tuple[float, float, float]] \
+            | None = None
+
+    def update(self, time_s: float, position: tuple[float, float, float],
+               velocity: tuple[float, float, float]) -> tuple[float, float, float]:
+        """The smoothed position at ``time_s`` given a new (or the same) reading there."""
+        state = self._state
+        if state is not None and time_s == state[0]:
+            return state[1]
+        if state is None or not 0.0 < time_s - state[0] <= self._max_gap_s:
+            smoothed = position
+        else:
+            dt = time_s - state[0]
+            predicted = tuple(p + (v0 + v) / 2.0 * dt
+                              for p, v0, v in zip(state[1], state[2], velocity))
+            if math.dist(predicted, position) > self._reset_m:
+                smoothed = position  # a jump no motion explains: start again from it
+            else:
+                gain = dt / (self._tau + dt)
+                smoothed = tuple(q + gain * (m - q) for q, m in zip(predicted, position))
+        self._state = (time_s, smoothed, velocity)
+        return smoothed
 
 
 class WorldPose:
@@ -45,6 +85,7 @@ class WorldPose:
         self._vehicle = vehicle
         self._pad: GeoPoint | None = None          # the pad, on the Earth (ground truth)
         self._estimate_origin = (0.0, 0.0)         # where the estimate put the pad
+        self._smoother = PositionSmoother()
         self.source = GROUND_TRUTH if vehicle is not None else ESTIMATE
 
     def anchor(self, use_ground_truth: bool = True) -> str:
@@ -78,7 +119,15 @@ class WorldPose:
         now = self._clock.now()
         if truth is None or now - truth.time_s > GROUND_TRUTH_STALE_S:
             return None
-        return truth.pose(self._pad, now)
+        raw = truth.pose(self._pad, truth.time_s)
+        north, east, down = self._smoother.update(truth.time_s, (raw.north_m, raw.east_m,
+                                                                 raw.down_m),
+                                                  truth.velocity_ned_m_s)
+        ahead = truth.pose(self._pad, now, MAX_AHEAD_S)  # its attitude, carried forward
+        lead = min(max(now - truth.time_s, 0.0), MAX_AHEAD_S)
+        vn, ve, vd = truth.velocity_ned_m_s
+        return Pose(north + vn * lead, east + ve * lead, down + vd * lead,
+                    ahead.roll_rad, ahead.pitch_rad, ahead.yaw_rad)
 
     def estimate(self) -> Pose | None:
         """Where the autopilot believes it is, in the pad's frame."""
