@@ -48,7 +48,8 @@ class SessionConfig:
     crash_speed_m_s: float = 2.5   # vertical speed at touchdown above this is a crash
     contact_altitude_m: float = 0.05  # the true centre of mass this low: on the ground
     final_descent_m_s: float = 0.7   # after `l:`, down to the ground (PX4's MPC_LAND_SPEED)
-    feed_forward_s: float = 0.5      # ... horizontally at the mean DUT setpoint of this long
+    feed_forward_s: float = 2.0      # ... horizontally at the mean DUT setpoint of this long
+    # (a whole swing of the hover at H_L: its mean is the drift the DUT corrects, not the swing)
     trajectory_every_s: float = 0.2
     silent_dut_timeout_s: float = 0.05  # wall wait per frame once the DUT has stopped answering
 
@@ -175,7 +176,8 @@ class LandingSession:
         clock, safety = rig.clock, cfg.safety
         watchdog = SetpointWatchdog(safety, trigger_s)
         period = 1.0 / rig.config.frame_rate_hz
-        recent: collections.deque[tuple[float, Setpoint]] = collections.deque(maxlen=50)
+        recent: collections.deque[tuple[float, Setpoint]] = collections.deque(
+            maxlen=math.ceil(cfg.feed_forward_s * rig.config.frame_rate_hz) + 1)
         pad_seen_s = trigger_s
         next_sample = trigger_s
         while True:

@@ -111,9 +111,9 @@ class ControllerConfig:
     land_max_speed_m_s: float = 0.05  # ... and while the pad moves slower than this in the image
     rate_filter_s: float = 0.2      # time constant of that speed estimate
     land_dwell_s: float = 0.3       # all of these for this long (tilt can mask a passing drift)
-    land_window_relax_s: float = 4.0  # the window grows by 100 % every this long at H_L ...
-    land_window_relax_max: float = 2.0  # ... up to this factor; the speed limit never grows:
-    # what the vehicle does in the blind last metre is what it was doing at `l:`
+    land_window_relax_s: float = 4.0  # window and speed limit grow by 100 % every this long
+    land_window_relax_max: float = 2.0  # at H_L, up to this factor (PX4 SIH's drift can keep
+    # a vehicle from resting within 0.05 m for a minute)
     # Pad lost.
     lost_timeout_s: float = 2.0     # hold this long, then abandon descent and climb
     lost_climb_m_s: float = 0.5
@@ -287,7 +287,7 @@ class LandingController:
         at_rest = (self._at_h_l_since is not None
                    and error.distance_m <= cfg.land_window_m * relax
                    and abs(error.heading_rad) <= cfg.land_window_rad
-                   and math.hypot(*self._error_rate) <= cfg.land_max_speed_m_s)
+                   and math.hypot(*self._error_rate) <= cfg.land_max_speed_m_s * relax)
         if self._dwelled(at_rest, t_s, cfg.land_dwell_s):
             logger.info("land at %.2f m: error %.3f m, %.4f rad", estimate.altitude_m,
                         error.distance_m, error.heading_rad)
@@ -342,9 +342,9 @@ class LandingController:
                        -cfg.altitude_hold_max_m_s), cfg.altitude_hold_max_m_s)
 
     def _land_relax(self, t_s: float) -> float:
-        """How much the land window has widened: the longer the vehicle hovers at H_L the more,
-        up to ``land_window_relax_max`` (drift can keep a vehicle just outside a fixed window
-        for ever, and a slightly wider hand-over beats none; a moving one does not)."""
+        """How much the land window and speed limit have widened: the longer the vehicle hovers
+        at H_L the more, up to ``land_window_relax_max`` (drift can keep a vehicle just outside
+        a fixed window for ever, and a slightly wider hand-over beats none)."""
         waited = 0.0 if self._at_h_l_since is None else t_s - self._at_h_l_since
         cfg = self._config
         return min(1.0 + waited / cfg.land_window_relax_s, cfg.land_window_relax_max)
