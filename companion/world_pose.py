@@ -34,8 +34,13 @@ ESTIMATE = "estimate"
 GROUND_TRUTH_WAIT_S = 2.0   # how long a SITL gets to send its first ground truth
 GROUND_TRUTH_STALE_S = 0.5  # older than this: the truth stopped coming (no pose, not a guess)
 SMOOTHING_S = 0.5           # of the true position's encoding steps (PositionSmoother)
+SMOOTH_WITHIN_M = 0.012     # ... never further than this from the reading (a step: 1.1 cm)
 SMOOTH_RESET_M = 0.3        # a reading this far from the prediction restarts the smoothing
 MAX_AHEAD_S = 0.1           # a sample is carried forward by its velocity at most this long
+
+
+def _clamp(value: float, limit: float) -> float:
+    return min(max(value, -limit), limit)
 
 
 class PositionSmoother:
@@ -45,11 +50,13 @@ class PositionSmoother:
     low-pass of the pad's motion) spikes past its 0.05 m/s hand-over limit at every step
     (ArduCopter hovered at H_L for 100 s that way). The same messages carry the exact velocity:
     each sample is predicted from the last by it, then pulled toward the new reading with a
-    time constant of ``time_constant_s``, which averages the steps away without lag."""
+    time constant of ``time_constant_s``, which averages the steps away without lag, and kept
+    within ``within_m`` of the reading per axis (a step, and a little)."""
 
-    def __init__(self, time_constant_s: float = SMOOTHING_S, reset_m: float = SMOOTH_RESET_M,
-                 max_gap_s: float = GROUND_TRUTH_STALE_S) -> None:
-        self._tau, self._reset_m, self._max_gap_s = time_constant_s, reset_m, max_gap_s
+    def __init__(self, time_constant_s: float = SMOOTHING_S, within_m: float = SMOOTH_WITHIN_M,
+                 reset_m: float = SMOOTH_RESET_M, max_gap_s: float = GROUND_TRUTH_STALE_S) -> None:
+        self._tau, self._within_m = time_constant_s, within_m
+        self._reset_m, self._max_gap_s = reset_m, max_gap_s
         self._state: tuple[float, tuple[float, float, float], tuple[float, float, float]] \
             | None = None
 
@@ -69,7 +76,10 @@ class PositionSmoother:
                 smoothed = position  # a jump no motion explains: start again from it
             else:
                 gain = dt / (self._tau + dt)
-                smoothed = tuple(q + gain * (m - q) for q, m in zip(predicted, position))
+                # never further from the reading than its encoding can be off (receipt times
+                # jitter, so a prediction may be wrong; the reading is right to a step)
+                smoothed = tuple(m + _clamp(q + gain * (m - q) - m, self._within_m)
+                                 for q, m in zip(predicted, position))
         self._state = (time_s, smoothed, velocity)
         return smoothed
 

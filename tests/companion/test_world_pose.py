@@ -52,3 +52,10 @@ def test_a_fast_move_is_followed_without_lag() -> None:
         north = 2.0 * t  # 2 m/s
         got = smoother.update(t, (_quantized(north), 0.0, 0.0), (2.0, 0.0, 0.0))
     assert math.isclose(got[0], north, abs_tol=STEP_M)
+
+
+def test_a_wrong_velocity_cannot_pull_it_more_than_a_step_from_the_reading() -> None:
+    smoother = PositionSmoother()
+    for k in range(200):  # standing still, but the message says 0.5 m/s north
+        got = smoother.update(k * 0.05, (1.0, 2.0, -3.0), (0.5, 0.0, 0.0))
+    assert abs(got[0] - 1.0) <= 0.0121 and got[1:] == (2.0, -3.0)
