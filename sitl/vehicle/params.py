@@ -18,16 +18,16 @@ PX4_SIH_DRIFT_MPS = 0.1
 
 # Fitted to PX4 v1.16 SITL's SIH quadrotor (docs/fidelity.md): SIH's own airframe (SIH_MASS 1 kg,
 # SIH_KDV linear drag 1 N per m/s, SIH_T_MAX 5 N and SIH_Q_MAX 0.1 N m per motor, SIH_KDW,
-# SIH_T_TAU) and the velocity, yaw and setpoint timing its recorded steps show; with that drag
-# PX4's velocity loop reaches only about 75 % of a step within 4 s.
+# SIH_T_TAU) under PX4's default velocity gains, which with that drag reach only about 80 % of a
+# horizontal step within 4 s; 0.1 s of setpoint dead time; a faster vertical and yaw response;
+# braking (jerk-limited in PX4) at an effective 1.5 m/s^2.
 PX4_SIH_RESPONSE = {
     "mass_kg": 1.0, "inertia_xx_kgm2": 0.025, "inertia_yy_kgm2": 0.025,
     "inertia_zz_kgm2": 0.030, "arm_length_m": 0.283, "thrust_to_weight": 2.04,
     "motor_time_constant_s": 0.05, "yaw_moment_per_thrust_m": 0.02,
     "drag_linear_ns_per_m": 1.0, "drag_quadratic_ns2_per_m2": 0.0, "angular_damping_nms": 0.025,
-    "setpoint_delay_s": 0.1, "xy_vel_gain": 1.3, "xy_vel_integral": 0.2, "z_vel_gain": 3.0,
-    "z_vel_integral": 1.5, "yaw_rate_gain": 1.5, "yaw_att_gain": 1.0,
-    "land_crawl_speed_mps": 0.45,
+    "setpoint_delay_s": 0.1, "z_vel_gain": 5.0, "z_vel_integral": 1.5, "yaw_rate_gain": 3.0,
+    "yaw_att_gain": 1.0, "acc_hor_max_mps2": 1.5, "land_crawl_speed_mps": 0.45,
 }
 # ArduCopter SITL answers a GUIDED velocity step about 0.17 s later than the bare airframe.
 ARDUPILOT_SITL_RESPONSE = {"setpoint_delay_s": 0.17}

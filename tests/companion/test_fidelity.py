@@ -1,0 +1,114 @@
+"""The built-in vehicle against recordings of the real SITLs (tests/data/fidelity/, made with
+`hil-landing fidelity record`; docs/fidelity.md): the same experiments replayed on its PX4 and
+ArduPilot personalities give the same figures within the stated tolerances. No SITL needed."""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+
+import pytest
+
+from companion.fidelity import compare, figures, load_recording, replay_on_builtin
+from companion.fidelity.experiments import COLUMNS, HOLD_S, LEAD_S, RELEASE_S, SAMPLE_HZ
+from companion.fidelity.metrics import step_figures
+
+DATA = Path(__file__).parent.parent / "data" / "fidelity"
+RECORDINGS = {"px4": DATA / "px4-1.16.0-sih.json.gz",
+              "ardupilot": DATA / "ardupilot-4.7.0-dev.json.gz"}
+# Figures the built-in vehicle is known not to match, and why (docs/fidelity.md).
+KNOWN_MISSES = {
+    # PX4's land from 1 m on its drifting estimate differs from flight to flight: three
+    # recordings touched down after 2.7, 1.2 and 4.3 s, drifting 0.16, 0.11 and 0.74 m (the
+    # reason the companion flies the last metre itself); one replay cannot match one sample.
+    ("px4", "land", "descent_m_s"),
+    ("px4", "land", "touchdown_s"),
+    ("px4", "land", "drift_m"),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(RECORDINGS))
+def comparison(request):
+    autopilot = request.param
+    recorded = load_recording(RECORDINGS[autopilot])
+    return autopilot, recorded, compare(recorded, replay_on_builtin(autopilot))
+
+
+@pytest.mark.slow
+def test_the_builtin_personality_flies_like_the_recorded_sitl(comparison) -> None:
+    autopilot, recorded, rows = comparison
+    assert recorded["autopilot"] == autopilot
+    off = [f"{r.experiment}.{r.figure}: recorded {r.recorded}, built-in {r.replayed} "
+           f"(+/- {r.tolerance:.2f})" for r in rows
+           if not r.agrees and (autopilot, r.experiment, r.figure) not in KNOWN_MISSES]
+    assert not off, "\n".join(off)
+    groups = {r.experiment for r in rows}
+    assert {"horizontal_steps", "down_steps", "yaw_steps", "hover", "land", "setpoint_loss",
+            "boot"} <= groups
+
+
+@pytest.mark.slow
+def test_the_known_misses_are_still_misses(comparison) -> None:
+    """A known miss that starts to agree is no longer known: take it off the list."""
+    autopilot, _, rows = comparison
+    for row in rows:
+        if (autopilot, row.experiment, row.figure) in KNOWN_MISSES:
+            assert not row.agrees, f"{row.experiment}.{row.figure} agrees now"
+
+
+def _first_order_step(delay_s: float, tau_s: float) -> dict:
+    """A step experiment whose estimate follows the command exactly as delay + first order."""
+    rows = []
+    total = LEAD_S + HOLD_S + RELEASE_S
+    for i in range(int(total * SAMPLE_HZ)):
+        t = i / SAMPLE_HZ
+
+        def response(since: float) -> float:
+            return 0.0 if since < delay_s else 1.0 - math.exp(-(since - delay_s) / tau_s)
+
+        up = response(t - LEAD_S)
+        down = response(t - LEAD_S - HOLD_S)
+        values = dict.fromkeys(COLUMNS, 0.0)
+        values.update(t_s=t, mode="OFFBOARD", est_forward_m_s=up - down)
+        rows.append([values[name] for name in COLUMNS])
+    return {"kind": "step", "command": [1.0, 0.0, 0.0, 0.0], "response": "forward_m_s",
+            "step_at_s": LEAD_S, "release_at_s": LEAD_S + HOLD_S, "rows": rows}
+
+
+def test_step_figures_of_a_known_response() -> None:
+    found = step_figures(_first_order_step(0.2, 0.5), list(COLUMNS))
+    assert found["lag_s"] == pytest.approx(0.2 + 0.5 * math.log(1 / 0.9), abs=0.04)
+    assert found["rise_s"] == pytest.approx(0.7, abs=0.04)
+    assert found["stop_s"] == pytest.approx(0.7, abs=0.04)
+    assert found["overshoot"] == 0.0
+    assert found["final"] == pytest.approx(1.0, abs=0.01)
+
+
+def test_a_recording_agrees_with_itself_and_not_with_a_slower_vehicle() -> None:
+    recorded = load_recording(RECORDINGS["ardupilot"])
+    assert all(row.agrees for row in compare(recorded, recorded))
+    slower = copy.deepcopy(recorded)
+    for name, experiment in slower["experiments"].items():
+        if experiment["kind"] == "step":
+            slower["experiments"][name] = _first_order_step(0.6, 1.5)
+    rows = {(r.experiment, r.figure): r for r in compare(recorded, slower)}
+    assert not rows["horizontal_steps", "lag_s"].agrees
+    assert not rows["horizontal_steps", "rise_s"].agrees
+    assert rows["hover", "velocity_error_m_s"].agrees
+
+
+def test_a_file_that_is_not_a_recording_is_a_clear_error(tmp_path: Path) -> None:
+    bad = tmp_path / "x.json"
+    bad.write_text('{"autopilot": "betaflight"}')
+    with pytest.raises(ValueError, match="not a fidelity recording"):
+        load_recording(bad)
+    with pytest.raises(ValueError, match="cannot read"):
+        load_recording(tmp_path / "missing.json.gz")
+
+
+def test_every_recorded_experiment_has_figures() -> None:
+    for path in RECORDINGS.values():
+        found = figures(load_recording(path))
+        assert found["boot"]["armed_s"] > 0
+        assert found["hover"]["velocity_error_m_s"] is not None
