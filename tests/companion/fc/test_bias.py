@@ -55,9 +55,9 @@ def test_a_gap_in_the_positions_is_not_read_as_a_velocity() -> None:
     assert observer.bias_ned == (0.0, 0.0, 0.0)
 
 
-def test_the_client_adds_it_to_what_it_streams(scripted) -> None:
-    fc, peer = scripted()
-    # The autopilot reports 0.3 m/s east while its position stands still: its velocity is off.
+def _streamed_with_a_biased_autopilot(fc, peer) -> tuple[float, float]:
+    """The autopilot reports 0.3 m/s east while its position stands still (its velocity is
+    off); what north/east velocity does the client stream for 1 m/s forward, facing north?"""
     for i in range(60):
         peer.mav.local_position_ned_send(i * 33, 1.0, 2.0, -5.0, 0.0, 0.3, 0.0)
         peer.mav.attitude_send(i * 33, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -66,17 +66,13 @@ def test_the_client_adds_it_to_what_it_streams(scripted) -> None:
     fc.send_velocity_body(1.0, 0.0, 0.0, 0.0)
     fly_for(fc, 0.1)
     sent = [m for _, m in peer.messages("SET_POSITION_TARGET_LOCAL_NED")][-1]
-    assert (sent.vx, sent.vy) == pytest.approx((1.0, 0.3), abs=0.02)  # facing north
+    return sent.vx, sent.vy
+
+
+def test_the_client_adds_it_to_what_it_streams(scripted) -> None:
+    assert _streamed_with_a_biased_autopilot(*scripted()) == pytest.approx((1.0, 0.3), abs=0.02)
 
 
 def test_the_fidelity_recorder_can_leave_it_out(scripted) -> None:
     fc, peer = scripted(compensate_velocity_bias=False)
-    for i in range(60):
-        peer.mav.local_position_ned_send(i * 33, 1.0, 2.0, -5.0, 0.0, 0.3, 0.0)
-        peer.mav.attitude_send(i * 33, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        fly_for(fc, 1 / 30)
-    fc.start_offboard()
-    fc.send_velocity_body(1.0, 0.0, 0.0, 0.0)
-    fly_for(fc, 0.1)
-    sent = [m for _, m in peer.messages("SET_POSITION_TARGET_LOCAL_NED")][-1]
-    assert (sent.vx, sent.vy) == pytest.approx((1.0, 0.0), abs=1e-6)
+    assert _streamed_with_a_biased_autopilot(fc, peer) == pytest.approx((1.0, 0.0), abs=1e-6)
