@@ -99,7 +99,7 @@ def test_the_built_in_vehicle_sends_its_true_pose_on_request(make_pair, autopilo
     fc.wait_ready(timeout_s=90)
     fc.arm()
     fc.takeoff(3.0)
-    fly_for(fc, 1.0)
+    fly_for(fc, 3.0)  # hovering: a sample's age (MAVSDK's callbacks lag under load) moves nothing
     pose, truth = world.pose(), vehicle.pose
     assert (pose.north_m, pose.east_m, pose.down_m) == pytest.approx(
         (truth.north_m, truth.east_m, truth.down_m), abs=0.05)
