@@ -230,16 +230,18 @@ class LandingSession:
         # with the rendered view (PX4 SIH's and ArduPilot's sensors measure from the centre of
         # mass, 0.1 m above the camera: that skewed the DUT's metres by 10-20 % near H_L).
         # Only a real flight controller's own DISTANCE_SENSOR is the sensor of record.
-        telemetry = rig.fc.telemetry if self._result.pose_source == ESTIMATE else None
-        distance = dut_altitude_m(telemetry, pose, rig.rangefinder, now)
+        from_estimate = self._result.pose_source == ESTIMATE
+        distance = dut_altitude_m(rig.fc.telemetry if from_estimate else None, pose,
+                                  rig.rangefinder, now)
         if distance is not None:
             self._altitude_m = distance
         if rig.capture is not None:
             frame = rig.capture.read_gray()
         else:
-            if telemetry is not None and telemetry.pose_time_s is not None:
+            stamp = self._pose_time_s(from_estimate)
+            if stamp is not None:
                 # World from telemetry: how old the pose is that this frame is rendered from.
-                age_s = (now - telemetry.pose_time_s) / rig.config.speed_factor
+                age_s = (now - stamp) / rig.config.speed_factor
                 self._result.telemetry_age_ms.append(age_s * 1e3)
             frame = rig.camera.render_gray(pose)
         try:
@@ -260,6 +262,16 @@ class LandingSession:
             return None
         self._dut_silent = False
         return reply
+
+    def _pose_time_s(self, from_estimate: bool) -> float | None:
+        """When the pose the world follows was received: None for the built-in vehicle in this
+        process (its pose is the simulation's own)."""
+        if self.rig.vehicle is not None:
+            return None
+        telemetry = self.rig.fc.telemetry
+        if from_estimate:
+            return telemetry.pose_time_s
+        return None if telemetry.ground_truth is None else telemetry.ground_truth.time_s
 
     def _touch_down(self, trigger_s: float) -> None:
         """Descend to the ground (the landing time ends at contact), hand over to the
