@@ -72,7 +72,12 @@ class ControllerConfig:
     k1_xy: float = 1.2              # 1/s: horizontal speed per metre of error, at most ...
     k1_height_m_s: float = 2.5      # ... and at most this / camera height (tilt coupling, below)
     k2_z: float = 0.5               # 1/s: descent speed per metre above H_L
-    k3_yaw: float = 1.5             # 1/s: yaw rate (rad/s) per radian of heading error
+    k3_yaw: float = 1.5             # 1/s: yaw rate (rad/s) per radian of heading error, while
+    yaw_edge_start: float = 0.6     # the pad is within this fraction of the view's half-size
+    yaw_edge_stop: float = 0.9      # of the centre, none from this on: turning a pad seen at the
+    view_half_px: tuple[float, float] = (640.0, 360.0)  # edge turns it out of view (a slow
+    # vehicle then never got to it: the P part stops each time the pad is lost) ...
+    yaw_edge_above_m: float = 2.5   # ... above this camera height
     # Integral against velocity bias (autopilot drift): gain ki_ratio * K1^2, so the PI keeps
     # the same damping at every K1 (0.25: zeta ~1 without lag); only near the pad and the
     # heading, bounded.
@@ -129,7 +134,7 @@ class ControllerConfig:
                     "land_altitude_m", "max_xy_m_s", "max_yaw_rate_deg_s", "max_accel_m_s2",
                     "align_window_m", "align_window_rad", "land_window_m", "land_window_rad",
                     "land_max_speed_m_s", "rate_filter_s", "land_window_relax_s",
-                    "land_window_relax_max",
+                    "land_window_relax_max", "yaw_edge_above_m",
                     "lost_climb_ceiling_m", "max_dt_s")
         non_negative = ("camera_forward_m", "camera_down_m", "ki_ratio", "integral_limit_m_s",
                         "integral_zone_per_m", "integral_zone_rad", "descent_min_m_s",
@@ -152,6 +157,11 @@ class ControllerConfig:
         if self.descent_min_m_s > self.descent_max_m_s:
             raise ValueError(f"descent_min_m_s {self.descent_min_m_s} > descent_max_m_s "
                              f"{self.descent_max_m_s}")
+        if not 0.0 < self.yaw_edge_start < self.yaw_edge_stop:
+            raise ValueError(f"need 0 < yaw_edge_start < yaw_edge_stop, got "
+                             f"{self.yaw_edge_start}, {self.yaw_edge_stop}")
+        if not all(math.isfinite(v) and v > 0 for v in self.view_half_px):
+            raise ValueError(f"view_half_px must be two numbers > 0, got {self.view_half_px}")
         if self.descent_stop_factor <= 1.0:
             raise ValueError(f"descent_stop_factor must be > 1, got {self.descent_stop_factor}")
 
@@ -230,6 +240,7 @@ class LandingController:
         self._error_rate = (0.0, 0.0)      # low-passed d(error)/dt, m/s, body frame
         self._estimate: AltitudeEstimate | None = None
         self._held_altitude: float | None = None  # what align holds (latched on entry)
+        self._seek: tuple[float, float] | None = None  # toward a pad last seen at the edge
 
     def update(self, measurement: PadMeasurement | None, altitude_m: float | None,
                t_s: float) -> ControlCommand:
@@ -265,7 +276,15 @@ class LandingController:
         self._track_rate(error, dt)
         self._error = error
         vx, vy = self._horizontal(error, camera_h, dt)
-        yaw_rate = math.degrees(cfg.k3_yaw * error.heading_rad)
+        # how near the view's edge the pad is (high up only: below, the whole pad no longer fits
+        # and the square-only mode puts its centre under the image)
+        edge = 0.0 if camera_h < cfg.yaw_edge_above_m else max(
+            abs(measurement.x_px) / cfg.view_half_px[0],
+            abs(measurement.y_px) / cfg.view_half_px[1])
+        yaw_rate = math.degrees(cfg.k3_yaw * error.heading_rad) * _taper(
+            edge, cfg.yaw_edge_start, cfg.yaw_edge_stop / cfg.yaw_edge_start)
+        # seen near the edge: if it is lost again, keep going toward it (below)
+        self._seek = (vx, vy) if edge >= cfg.yaw_edge_start else None
 
         window_m = max(cfg.align_window_m, cfg.align_window_per_m * camera_h)
         inside = error.distance_m <= window_m and abs(error.heading_rad) <= cfg.align_window_rad
@@ -403,8 +422,12 @@ class LandingController:
                 vz = -cfg.lost_climb_m_s
                 self._held_altitude = None  # found again: hold where the climb got to
         # The P part stops; the integral (the autopilot's drift, as learnt near the pad) stays,
-        # so a drifting vehicle does not drift away while the pad is out of sight.
-        return self._output((*self._integral, vz), 0.0, dt)
+        # so a drifting vehicle does not drift away while the pad is out of sight. Lost at the
+        # view's edge, where it was just seen, the vehicle keeps going toward it for a while
+        # (seen for a frame or two each time, a slow vehicle never got there).
+        seeking = self._seek is not None and t_s - self._lost_since < cfg.lost_timeout_s
+        horizontal = self._seek if seeking else self._integral
+        return self._output((*horizontal, vz), 0.0, dt)
 
     # -- helpers ----------------------------------------------------------------------------
 

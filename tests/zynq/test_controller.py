@@ -117,14 +117,33 @@ def test_outputs_are_clamped():
     cmd = once(cfg, PadMeasurement(600.0, -340.0, 3.0), 10.0)
     assert math.hypot(cmd.vx_m_s, cmd.vy_m_s) == pytest.approx(1.5)
     assert cmd.vy_m_s > 0 and cmd.vx_m_s > 0          # direction kept
-    assert cmd.yaw_rate_deg_s == pytest.approx(30.0)
+    assert once(cfg, PadMeasurement(60.0, -34.0, 3.0), 10.0).yaw_rate_deg_s == pytest.approx(30.0)
     assert once(cfg, PadMeasurement(0, 0, -3.0), 10.0).yaw_rate_deg_s == -30.0
 
 
+def test_a_pad_at_the_view_edge_is_approached_before_it_is_turned_to():
+    top_edge = PadMeasurement(0.0, -340.0, 1.0)    # ahead, 0.94 of the half-height out
+    inner = PadMeasurement(0.0, -200.0, 1.0)       # 0.56: turning is safe
+    approach = once(RAW, top_edge, 8.0)
+    assert approach.yaw_rate_deg_s == 0.0 and approach.vx_m_s > 0.3
+    assert once(RAW, inner, 8.0).yaw_rate_deg_s == pytest.approx(RAW.max_yaw_rate_deg_s)  # 1.5 rad/s, clamped
+    # lost again right after: it keeps going toward where the pad was, for lost_timeout_s
+    ctrl = LandingController(RAW)
+    seen, t = run(ctrl, top_edge, 8.0, 0.2)
+    lost, t = run(ctrl, None, 8.0, 0.5, t)
+    assert lost.vx_m_s == pytest.approx(seen.vx_m_s) and not lost.land
+    stopped, _ = run(ctrl, None, 8.0, RAW.lost_timeout_s, t)
+    assert stopped.vx_m_s == pytest.approx(0.0, abs=1e-9)
+    # lost from the middle of the view: the P part stops at once, as before
+    ctrl = LandingController(RAW)
+    _, t = run(ctrl, inner, 8.0, 0.2)
+    assert ctrl.update(None, 8.0, t).vx_m_s == pytest.approx(0.0, abs=1e-9)
+
+
 def test_velocity_command_changes_no_faster_than_max_accel():
-    cfg = ControllerConfig(max_accel_m_s2=1.0, ki_ratio=0.0)
+    cfg = ControllerConfig(max_accel_m_s2=1.0, ki_ratio=0.0, k1_height_m_s=5.0)
     ctrl = LandingController(cfg)
-    far = PadMeasurement(600.0, 0.0, 0.0)
+    far = PadMeasurement(380.0, 0.0, 0.0)  # 5.9 m off, not yet at the view's edge
     speeds = [math.hypot(c.vx_m_s, c.vy_m_s)
               for c in (ctrl.update(far, 10.0, i * DT) for i in range(60))]
     assert speeds[0] == 0.0

@@ -14,7 +14,7 @@ from sitl.world import World, WorldParams
 from zynq.measurement import PadDetector
 from zynq.pl import FastPipeline, ReferencePipeline
 from zynq.ps import MarkerDetector
-from zynq.ps.detector import MAX_REJECTED_FRAMES
+from zynq.ps.detector import MAX_REJECTED_FRAMES, SETTLED_FRAMES
 
 
 def heading_error_deg(a: float, b: float) -> float:
@@ -156,7 +156,10 @@ def test_a_heading_jump_is_a_misread_unless_it_persists(cameras) -> None:
     camera, sizes = cameras[0], expected_sizes_px(3.0)
     facing = {yaw: camera.render(Pose.from_cli(0.0, 0.0, 3.0, yaw, 0.0, 0.0)) for yaw in (0, 90)}
     detector = MarkerDetector()
-    first = detector.measure(facing[0], *sizes)
+    # a first sighting does not guard yet: the heading must hold for a while
+    assert detector.measure(facing[90], *sizes) is not None
+    seen = [detector.measure(facing[0], *sizes) for _ in range(SETTLED_FRAMES)]
+    first = seen[-1]
     assert first is not None
     # the pad turned 90 degrees in one frame: it did not, the frame was misread
     assert detector.measure(facing[90], *sizes) is None

@@ -5,8 +5,9 @@ the rectangle leaves the image; the square alone then gives the pad (:mod:`zynq.
 but only while a recent heading is known to resolve its 90-degree symmetry: the detector keeps
 the last reported heading (full pad or square-only), forgets it after ``max_gap_frames`` frames
 without the pad, and :meth:`MarkerDetector.reset` (the firmware calls it on ``T111``) clears it.
-While it is known, a full pad whose heading jumps 45 degrees or more from it is taken for a
-misread and dropped, unless it says so for several frames in a row (then the prior was wrong).
+Once that heading has held for a while, a full pad whose heading jumps 45 degrees or more from
+it is taken for a misread and dropped, unless it says so for several frames in a row (then the
+prior was wrong).
 """
 
 from __future__ import annotations
@@ -26,7 +27,9 @@ from zynq.ps.square import SquareFinder, SquareMatch, SquareParams
 
 logger = logging.getLogger(__name__)
 MAX_HEADING_JUMP_RAD = math.pi / 4  # half the square's symmetry: beyond it, a misread ...
-MAX_REJECTED_FRAMES = 5  # ... unless the full pad says so this many frames in a row
+MAX_REJECTED_FRAMES = 5  # ... unless the full pad says so this many frames in a row; and only
+SETTLED_FRAMES = 10      # once the heading has held this many frames (the first sightings at
+                         # the view's edge read headings 80 degrees apart)
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,6 +77,7 @@ class MarkerDetector:
         self._prior_theta: float | None = None
         self._missed = 0
         self._rejected = 0  # full pads in a row whose heading jumped from the prior
+        self._streak = 0    # frames since the heading last jumped
 
     @property
     def prior_heading_rad(self) -> float | None:
@@ -86,10 +90,12 @@ class MarkerDetector:
         match = self.classifier.match(pl.table, ring_px, square_px, (width, height))
         if match is not None and not self._consistent(match.theta_rad):
             self._rejected += 1
-            if self._rejected < MAX_REJECTED_FRAMES:
+            if self._streak >= SETTLED_FRAMES and self._rejected < MAX_REJECTED_FRAMES:
                 logger.info("full pad at %.0f deg dropped: the heading was %.0f deg a frame ago",
                             math.degrees(match.theta_rad), math.degrees(self._prior_theta or 0.0))
                 match = None
+            else:
+                self._streak = 0  # the heading changed: it must settle again before it guards
         if match is not None:
             self._rejected = 0
         square = None
@@ -99,6 +105,7 @@ class MarkerDetector:
         found = match or square
         if found is not None:
             self._prior_theta, self._missed = found.theta_rad, 0
+            self._streak += 1
         else:
             self._missed += 1
             if self._missed > self.max_gap_frames:
