@@ -9,7 +9,6 @@ exception, Ctrl-C, a dead link), the vehicle is left holding or landing, never f
 
 from __future__ import annotations
 
-import collections
 import logging
 import math
 import time
@@ -48,8 +47,6 @@ class SessionConfig:
     crash_speed_m_s: float = 2.5   # vertical speed at touchdown above this is a crash
     contact_altitude_m: float = 0.05  # the true centre of mass this low: on the ground
     final_descent_m_s: float = 0.7   # after `l:`, down to the ground (PX4's MPC_LAND_SPEED)
-    feed_forward_s: float = 2.0      # ... horizontally at the mean DUT setpoint of this long
-    # (a whole swing of the hover at H_L: its mean is the drift the DUT corrects, not the swing)
     trajectory_every_s: float = 0.2
     silent_dut_timeout_s: float = 0.05  # wall wait per frame once the DUT has stopped answering
 
@@ -64,16 +61,6 @@ def dut_altitude_m(telemetry: Telemetry | None, pose: Pose, rangefinder: Rangefi
             and now - telemetry.distance_time_s <= fresh_s):
         return telemetry.distance_m
     return rangefinder.measure(pose)
-
-
-def _horizontal_mean(recent: "collections.deque[tuple[float, Setpoint]]",
-                     since_s: float) -> tuple[float, float]:
-    """The mean (forward, right) of the setpoints accepted since ``since_s`` (0, 0 if none)."""
-    chosen = [sp for t, sp in recent if t >= since_s]
-    if not chosen:
-        return 0.0, 0.0
-    return (sum(sp.forward_m_s for sp in chosen) / len(chosen),
-            sum(sp.right_m_s for sp in chosen) / len(chosen))
 
 
 def fly_trial(rig_config: RigConfig, start: StartPose, *, seed: int = 0,
@@ -99,7 +86,6 @@ class LandingSession:
         self._dut_silent = False  # the last exchange timed out: do not wait long again
         self._result = LandingResult(outcome=FAILURE)
         self._t0 = 0.0
-        self._feed_forward = (0.0, 0.0)  # body (forward, right) m/s of the final descent
 
     def fly(self, start: StartPose) -> LandingResult:
         rig, result = self.rig, self._result
@@ -176,8 +162,6 @@ class LandingSession:
         clock, safety = rig.clock, cfg.safety
         watchdog = SetpointWatchdog(safety, trigger_s)
         period = 1.0 / rig.config.frame_rate_hz
-        recent: collections.deque[tuple[float, Setpoint]] = collections.deque(
-            maxlen=math.ceil(cfg.feed_forward_s * rig.config.frame_rate_hz) + 1)
         pad_seen_s = trigger_s
         next_sample = trigger_s
         while True:
@@ -201,14 +185,12 @@ class LandingSession:
             if reply is not None and reply.land:
                 self._progress("DUT: land")
                 self._result.handover_error = self._pad_error(pose)
-                self._feed_forward = _horizontal_mean(recent, now - cfg.feed_forward_s)
                 return None
             if reply is not None:
                 checked = clamp(Setpoint(reply.vx_m_s, reply.vy_m_s, reply.vz_m_s,
                                          reply.yaw_rate_deg_s), safety)
                 if checked is not None:
                     watchdog.accept(checked, now)
-                    recent.append((now, checked))
                     result.frame_to_setpoint_ms.append(reply.latency_s * 1e3)
             setpoint, state = watchdog.output(now)
             result.watchdog_trips = watchdog.trips
@@ -296,23 +278,23 @@ class LandingSession:
                        f"theta={math.degrees(result.error_theta_rad):+.2f} deg")
 
     def _descend_to_contact(self) -> float:
-        """The last stretch, below where the camera sees the pad: descend at the land speed,
-        horizontally at the DUT's last setpoints (what it had learnt the vehicle needs to stay
-        put: the drift of the autopilot's estimate, as seen by the camera), until the
-        autopilot itself says the vehicle is on the ground. Returns when it touched down: the
-        true pose at the ground where there is one, else that landed state.
+        """The last stretch, below where the camera sees the pad: straight down at the land
+        speed in velocity mode (the client still corrects the autopilot's velocity-estimate
+        bias, companion/fc/bias.py), until the autopilot itself says the vehicle is on the
+        ground. Returns when it touched down: the true pose at the ground where there is one,
+        else that landed state.
 
         Why not the autopilot's land mode from H_L: it holds its own position estimate for the
-        whole way down (PX4: a 0.3 m/s crawl below 1 m), and PX4 SIH's estimate was seen
-        converging on the truth at 0.25 m/s meanwhile, dragging the vehicle 0.2-0.7 m off the
-        pad (docs/real_autopilots.md)."""
+        whole way down (PX4: a crawl below 1 m), and PX4 SIH's estimate drifts meanwhile: three
+        recorded lands from 1 m drifted 0.11-0.74 m (docs/fidelity.md). Why not the DUT's last
+        setpoints: on PX4 their mean still held the approach, and carried the vehicle 0.8 m off
+        in one trial."""
         rig, cfg = self.rig, self.config
-        forward, right = self._feed_forward
         deadline = rig.clock.now() + cfg.touchdown_timeout_s
         next_sample = rig.clock.now()
         contact_s = None
         while rig.clock.now() < deadline:
-            rig.fc.send_velocity_body(forward, right, cfg.final_descent_m_s, 0.0)
+            rig.fc.send_velocity_body(0.0, 0.0, cfg.final_descent_m_s, 0.0)
             rig.fc.poll()
             now, pose, tel = rig.clock.now(), rig.pose(), rig.fc.telemetry
             if pose is not None and now >= next_sample:
