@@ -257,17 +257,19 @@ class LandingSession:
 
     def _touch_down(self, trigger_s: float) -> None:
         """Descend to the ground (the landing time ends at contact), hand over to the
-        autopilot's land mode there, and wait for it to disarm; the errors are those of the
-        pose at rest."""
+        autopilot's land mode there, and wait for it to disarm. The errors are those of the
+        true pose at contact where a simulator gives one (PX4 SIH lets the body sink up to 1 m
+        through the ground before its land detector trips, sliding 0.2-0.3 m down there), else
+        of the pose at rest."""
         rig, result = self.rig, self._result
-        touchdown_s = self._descend_to_contact()
+        touchdown_s, contact = self._descend_to_contact()
         rig.fc.land()
         rig.fc.wait_landed(self.config.touchdown_timeout_s)
         pose = rig.pose()
         self._sample(rig.clock.now(), pose)
         result.time_s = touchdown_s - trigger_s
-        result.error_x_m, result.error_y_m, result.error_theta_rad = self._pad_error(pose)
-        estimate = rig.world.estimate()
+        landed_at, estimate = contact if contact is not None else (pose, rig.world.estimate())
+        result.error_x_m, result.error_y_m, result.error_theta_rad = self._pad_error(landed_at)
         if estimate is not None:
             result.estimate_error = self._pad_error(estimate)
         if rig.vehicle is not None and rig.vehicle.touchdown_speed_mps > self.config.crash_speed_m_s:
@@ -277,12 +279,13 @@ class LandingSession:
         self._progress(f"landed: error x={result.error_x_m:+.3f} m y={result.error_y_m:+.3f} m "
                        f"theta={math.degrees(result.error_theta_rad):+.2f} deg")
 
-    def _descend_to_contact(self) -> float:
+    def _descend_to_contact(self) -> tuple[float, tuple[Pose, Pose | None] | None]:
         """The last stretch, below where the camera sees the pad: straight down at the land
         speed in velocity mode (the client still corrects the autopilot's velocity-estimate
         bias, companion/fc/bias.py), until the autopilot itself says the vehicle is on the
-        ground. Returns when it touched down: the true pose at the ground where there is one,
-        else that landed state.
+        ground. Returns when it touched down, and the true pose and the estimate then: at the
+        true contact where there is ground truth (else None, and the time of that landed
+        state).
 
         Why not the autopilot's land mode from H_L: it holds its own position estimate for the
         whole way down (PX4: a crawl below 1 m), and PX4 SIH's estimate drifts meanwhile: three
@@ -292,7 +295,7 @@ class LandingSession:
         rig, cfg = self.rig, self.config
         deadline = rig.clock.now() + cfg.touchdown_timeout_s
         next_sample = rig.clock.now()
-        contact_s = None
+        contact_s, contact = None, None
         while rig.clock.now() < deadline:
             rig.fc.send_velocity_body(0.0, 0.0, cfg.final_descent_m_s, 0.0)
             rig.fc.poll()
@@ -302,11 +305,13 @@ class LandingSession:
                 next_sample = now + cfg.trajectory_every_s
             if (contact_s is None and self._result.pose_source == GROUND_TRUTH
                     and pose is not None and pose.altitude_m <= cfg.contact_altitude_m):
-                contact_s = now
+                contact_s, contact = now, (pose, rig.world.estimate())
+                self._sample(now, pose)
             if tel.landed_state == LandedState.ON_GROUND or tel.armed is False:
-                return now if contact_s is None else contact_s
+                return (now if contact_s is None else contact_s), contact
             rig.clock.sleep(0.02)
-        return rig.clock.now()  # wait_landed() reports the timeout with where the vehicle is
+        # wait_landed() reports the timeout with where the vehicle is
+        return (rig.clock.now() if contact_s is None else contact_s), contact
 
     def _abort(self) -> None:
         """Stop offboard and hold, then land: the vehicle must not fly on."""
