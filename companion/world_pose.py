@@ -36,7 +36,6 @@ GROUND_TRUTH_STALE_S = 0.5  # older than this: the truth stopped coming (no pose
 SMOOTHING_S = 0.5           # of the true position's encoding steps (PositionSmoother)
 SMOOTH_WITHIN_M = 0.012     # ... never further than this from the reading (a step: 1.1 cm)
 SMOOTH_RESET_M = 0.3        # a reading this far from the prediction restarts the smoothing
-MAX_AHEAD_S = 0.1           # a sample is carried forward by its velocity at most this long
 
 
 def _clamp(value: float, limit: float) -> float:
@@ -129,15 +128,15 @@ class WorldPose:
         now = self._clock.now()
         if truth is None or now - truth.time_s > GROUND_TRUTH_STALE_S:
             return None
+        # carried forward to now by the sample's own motion, less its encoding steps
         raw = truth.pose(self._pad, truth.time_s)
-        north, east, down = self._smoother.update(truth.time_s, (raw.north_m, raw.east_m,
-                                                                 raw.down_m),
-                                                  truth.velocity_ned_m_s)
-        ahead = truth.pose(self._pad, now, MAX_AHEAD_S)  # its attitude, carried forward
-        lead = min(max(now - truth.time_s, 0.0), MAX_AHEAD_S)
-        vn, ve, vd = truth.velocity_ned_m_s
-        return Pose(north + vn * lead, east + ve * lead, down + vd * lead,
-                    ahead.roll_rad, ahead.pitch_rad, ahead.yaw_rad)
+        smoothed = self._smoother.update(truth.time_s, (raw.north_m, raw.east_m, raw.down_m),
+                                         truth.velocity_ned_m_s)
+        now_pose = truth.pose(self._pad, now)
+        return Pose(now_pose.north_m + smoothed[0] - raw.north_m,
+                    now_pose.east_m + smoothed[1] - raw.east_m,
+                    now_pose.down_m + smoothed[2] - raw.down_m,
+                    now_pose.roll_rad, now_pose.pitch_rad, now_pose.yaw_rad)
 
     def estimate(self) -> Pose | None:
         """Where the autopilot believes it is, in the pad's frame."""
