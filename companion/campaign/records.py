@@ -7,6 +7,7 @@ finished trial and `--resume` can carry on from them.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 from dataclasses import asdict, dataclass, fields
@@ -94,7 +95,8 @@ class CampaignFileError(ValueError):
 
 def append_row(directory: Path, row: TrialRow) -> None:
     path = directory / TRIALS_CSV
-    new_file = not path.exists()
+    _drop_torn_line(path)
+    new_file = not path.exists() or path.stat().st_size == 0
     with path.open("a", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=COLUMNS)
         if new_file:
@@ -104,24 +106,40 @@ def append_row(directory: Path, row: TrialRow) -> None:
         os.fsync(handle.fileno())
 
 
+def _drop_torn_line(path: Path) -> None:
+    """Cut a last line that an interruption left unfinished (no line end), so the next row
+    starts on a line of its own instead of being glued onto the fragment."""
+    if not path.exists():
+        return
+    with path.open("rb+") as handle:
+        data = handle.read()
+        if data and not data.endswith(b"\n"):
+            handle.truncate(data.rfind(b"\n") + 1)
+
+
 def read_rows(directory: Path) -> list[TrialRow]:
-    """Every complete row of trials.csv, sorted by trial id (a torn last line is dropped)."""
+    """Every complete row of trials.csv, sorted by trial id. A last line without its line end
+    was cut by an interruption and is not a row, even where its fields look whole (a number
+    cut short still parses)."""
     path = directory / TRIALS_CSV
     if not path.exists():
         return []
-    rows: dict[int, TrialRow] = {}
     with path.open(newline="") as handle:
-        reader = csv.DictReader(handle)
-        if reader.fieldnames != COLUMNS:
-            raise CampaignFileError(f"{path} does not have the campaign's columns")
-        for line in reader:
-            if None in line.values() or None in line:
-                continue  # the last line was cut by an interruption
-            try:
-                row = TrialRow(**{k: _CASTS[_TYPES[k]](v) for k, v in line.items()})
-            except ValueError as exc:
-                raise CampaignFileError(f"{path}: unreadable row {line}: {exc}") from None
-            rows[row.trial] = row
+        text = handle.read()
+    if not text.endswith("\n"):
+        text = text[:text.rfind("\n") + 1]
+    rows: dict[int, TrialRow] = {}
+    reader = csv.DictReader(io.StringIO(text, newline=""))
+    if text and reader.fieldnames != COLUMNS:
+        raise CampaignFileError(f"{path} does not have the campaign's columns")
+    for line in reader:
+        if None in line.values() or None in line:
+            raise CampaignFileError(f"{path}: row with a wrong number of fields: {line}")
+        try:
+            row = TrialRow(**{k: _CASTS[_TYPES[k]](v) for k, v in line.items()})
+        except ValueError as exc:
+            raise CampaignFileError(f"{path}: unreadable row {line}: {exc}") from None
+        rows[row.trial] = row
     return [rows[k] for k in sorted(rows)]
 
 

@@ -44,6 +44,27 @@ def test_interrupted_campaign_resumes_to_the_same_rows(tmp_path: Path) -> None:
     assert resumed["error"] == whole["error"]
 
 
+def test_resume_after_a_torn_line_reflies_the_torn_trial_and_keeps_every_row(tmp_path: Path) -> None:
+    """A campaign killed while it wrote a row leaves a torn last line; resumed, the torn trial
+    is flown again and every trial ends up with one whole row (summary included)."""
+    whole = run_campaign(tmp_path / "whole", CONFIG)
+    out = tmp_path / "torn"
+
+    def stop_after_second(row) -> None:
+        if row.trial == 1:
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        run_campaign(out, CONFIG, on_trial=stop_after_second)
+    csv_path = out / "trials.csv"
+    header, first, second = csv_path.read_bytes().splitlines(keepends=True)
+    csv_path.write_bytes(header + first + second[:15])   # trial 1's row cut after 15 bytes
+    resumed = run_campaign(out, CONFIG, resume=True)
+    assert resumed["trials"] == CONFIG.trials == len(csv_path.read_text().splitlines()) - 1
+    assert _comparable(read_rows(out)) == _comparable(read_rows(tmp_path / "whole"))
+    assert resumed["error"] == whole["error"]
+
+
 def test_results_do_not_depend_on_the_worker_count(tmp_path: Path) -> None:
     one = CampaignConfig(trials=2, seed=12, workers=1)
     run_campaign(tmp_path / "one", one)

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from companion.campaign.records import TrialRow, append_row, read_rows
+from companion.campaign.records import CampaignFileError, TrialRow, append_row, read_rows
 from companion.campaign.report import build_report
 from companion.campaign.starts import StartPose, body_offset, draw_start, trial_seed
 from companion.campaign.summary import summarize
@@ -68,6 +68,35 @@ def test_rows_round_trip_and_torn_last_line_is_dropped(tmp_path) -> None:
     assert [r.trial for r in back] == [0, 1]
     assert back[1].error_y_m == pytest.approx(0.02) and back[1].outcome == "success"
     assert math.isnan(back[0].error_x_m) and back[0].reason == "timeout"
+
+
+def test_a_row_appended_after_a_torn_line_starts_a_line_of_its_own(tmp_path) -> None:
+    append_row(tmp_path, _row(0, "success", 0.01, 0.02, 0.003, 21.5))
+    with (tmp_path / "trials.csv").open("a") as handle:
+        handle.write("1,3964924996,4.2")  # the first bytes of trial 1, then the process died
+    append_row(tmp_path, _row(1, "success", 0.03, 0.04, 0.001, 19.0))
+    append_row(tmp_path, _row(2, "success", 0.05, 0.06, 0.002, 18.0))
+    assert [(r.trial, r.error_x_m) for r in read_rows(tmp_path)] == [
+        (0, pytest.approx(0.01)), (1, pytest.approx(0.03)), (2, pytest.approx(0.05))]
+
+
+def test_a_torn_last_line_whose_fields_look_whole_is_not_a_row(tmp_path) -> None:
+    append_row(tmp_path, _row(0, "success", 0.01, 0.02, 0.003, 21.5))
+    append_row(tmp_path, _row(1, "success", 0.03, 0.04, 0.001, 19.0))
+    path = tmp_path / "trials.csv"
+    path.write_bytes(path.read_bytes()[:-3])   # cut inside the last field of trial 1
+    assert [r.trial for r in read_rows(tmp_path)] == [0]
+    append_row(tmp_path, _row(1, "success", 0.03, 0.04, 0.001, 19.0))
+    assert [r.trial for r in read_rows(tmp_path)] == [0, 1]
+
+
+def test_a_malformed_row_inside_the_file_is_an_error_not_a_silent_loss(tmp_path) -> None:
+    append_row(tmp_path, _row(0, "success", 0.01, 0.02, 0.003, 21.5))
+    with (tmp_path / "trials.csv").open("a") as handle:
+        handle.write("1,2,3\n")
+    append_row(tmp_path, _row(2, "success", 0.03, 0.04, 0.001, 19.0))
+    with pytest.raises(CampaignFileError, match="wrong number of fields"):
+        read_rows(tmp_path)
 
 
 def test_report_writes_summary_plots_and_tables(tmp_path) -> None:
