@@ -15,6 +15,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _register_land(subparsers)
     _register_campaign(subparsers)
     _register_report(subparsers)
+    _register_faults(subparsers)
 
 
 def _add_rig_arguments(parser: argparse.ArgumentParser) -> None:
@@ -59,6 +60,11 @@ def _add_rig_arguments(parser: argparse.ArgumentParser) -> None:
                              "external SITL (world from telemetry)")
     sitl.add_argument("--speed-factor", type=float, default=1.0, metavar="N",
                       help="simulated seconds per wall second of the started SITL (default 1)")
+    parser.add_argument_group("faults", "injected into every trial, seeded by its seed "
+                              "(docs/faults.md)").add_argument(
+        "--faults", type=_fault_profiles, default="", metavar="PROFILE[,PROFILE...]",
+        help="fault profiles to inject (`hil-landing faults` lists them), e.g. mild or "
+             "frame-drops,wind")
     real = parser.add_argument_group("real hardware")
     real.add_argument("--camera", metavar="DEVICE|FILE",
                       help="frames from this camera (OpenCV source: /dev/video0, an index, a "
@@ -82,7 +88,7 @@ def _rig_config(args: argparse.Namespace):
                      drift_m_s=args.drift, estimator=args.estimator, launch=launch, launch_path=path,
                      speed_factor=args.speed_factor, camera=args.camera,
                      signing_key=args.signing_key,
-                     i_understand_this_flies=args.i_understand_this_flies)
+                     i_understand_this_flies=args.i_understand_this_flies, faults=args.faults)
 
 
 def _register_land(subparsers: argparse._SubParsersAction) -> None:
@@ -193,6 +199,31 @@ def _run_report(args: argparse.Namespace) -> int:
     summary = build_report(args.dir, campaign_wall_s(args.dir))
     print(json.dumps(summary))
     return 0
+
+
+def _register_faults(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "faults", help="list the fault profiles of --faults, with their parameters",
+        description="The fault profiles that land and campaign inject with --faults "
+                    "(docs/faults.md).")
+    parser.set_defaults(handler=_run_faults)
+
+
+def _run_faults(args: argparse.Namespace) -> int:
+    from companion.faults import describe
+
+    print(describe())
+    return 0
+
+
+def _fault_profiles(text: str) -> str:
+    """``--faults``: the profiles, combinations expanded, as RigConfig keeps them."""
+    from companion.faults import FaultSpecError, parse_faults
+
+    try:
+        return ",".join(parse_faults(text))
+    except FaultSpecError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _positive_int(text: str) -> int:

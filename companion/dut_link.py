@@ -424,16 +424,19 @@ def _with_sinks(sink: FrameSink, extra: Sequence[FrameSink]) -> FrameSink:
 
 
 def open_in_process_twin(mode: FrameMode = FrameMode.EVERY, pipeline: str = "fast",
-                         video_sinks: Sequence[FrameSink] = (), **link_options: object
-                         ) -> DutLink:
+                         video_sinks: Sequence[FrameSink] = (),
+                         serial: Callable[[ByteLink], ByteLink] | None = None,
+                         **link_options: object) -> DutLink:
     """A DutLink to a fresh twin in this process (``mode`` EVERY for lockstep).
 
-    ``video_sinks``: more outputs for the same frames (a :class:`companion.video.VideoRecorder`).
+    ``video_sinks``: more outputs for the same frames (a :class:`companion.video.VideoRecorder`);
+    ``serial``: the line between them, made from the twin's own (a fault injector's).
     """
     from zynq.firmware import default_firmware
 
     twin = InProcessTwin(default_firmware(mode, pipeline))
-    return DutLink(twin, _with_sinks(twin, video_sinks), **link_options)
+    line = twin if serial is None else serial(twin)
+    return DutLink(line, _with_sinks(twin, video_sinks), **link_options)
 
 
 def open_serial_dut(url: str, video: FrameSink, baudrate: int = 57600,

@@ -62,6 +62,9 @@ class LandingResult:
     # autopilot's estimate at touchdown (where it believes it landed).
     handover_error: tuple[float, float, float] | None = None
     estimate_error: tuple[float, float, float] | None = None
+    # The fault profiles of the trial ("a+b", "" for none) and what they did (companion/faults).
+    faults: str = ""
+    fault_counts: dict[str, int] = field(default_factory=dict)
 
     @property
     def succeeded(self) -> bool:
@@ -88,6 +91,8 @@ class LandingResult:
             "pose_source": self.pose_source,
             "error_at_handover": _error_dict(self.handover_error),
             "error_estimate": _error_dict(self.estimate_error),
+            "faults": {"profiles": self.faults.split("+") if self.faults else [],
+                       "counts": self.fault_counts},
         }
 
 

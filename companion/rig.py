@@ -22,13 +22,14 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 from companion.clock import Clock, LockstepClock, WallClock
-from companion.dut_link import DutLink
+from companion.dut_link import ByteLink, DutLink
+from companion.faults import PROFILES, TrialFaults, parse_faults
 from companion.fc import FlightController
 from companion.world_pose import WorldPose
 from protocol.errors import HilLandingError
@@ -74,6 +75,7 @@ class RigConfig:
     camera: str | None = None     # OpenCV capture source: frames from a real camera
     signing_key: str | None = None  # MAVLink 2 signing key: 64 hex digits or a file
     i_understand_this_flies: bool = False  # consent to arm an autopilot we did not start
+    faults: str = ""              # fault profiles, comma-separated (companion/faults)
 
     def __post_init__(self) -> None:
         if self.autopilot not in ("px4", "ardupilot"):
@@ -100,6 +102,14 @@ class RigConfig:
                              "effect on an external autopilot")
         if self.drift_m_s is not None and not 0.0 <= self.drift_m_s <= 2.0:
             raise ValueError(f"drift must be within 0..2 m/s, got {self.drift_m_s}")
+        for name in parse_faults(self.faults):
+            if PROFILES[name].builtin_only and not self.in_process:
+                raise ValueError(f"fault {name!r} needs the built-in vehicle in this process; "
+                                 "with an external autopilot set its own parameters instead "
+                                 "(docs/faults.md)")
+            if name == "serial-noise" and self.dut != TWIN:
+                raise ValueError("fault 'serial-noise' is injected on the in-process twin's "
+                                 "line (--dut twin); on a real serial line, use a noisy cable")
         if not 1.0 <= self.frame_rate_hz <= 120.0:
             raise ValueError(f"frame rate must be within 1..120 Hz, got {self.frame_rate_hz}")
 
@@ -126,6 +136,7 @@ class Rig:
     launcher: "Launcher | None" = None     # the SITL this rig started
     capture: "CaptureCamera | None" = None  # a real camera, when frames come from one
     world: WorldPose | None = None         # the pose the world follows (made if not given)
+    faults: TrialFaults = field(default_factory=TrialFaults)  # injected faults (none default)
 
     def __post_init__(self) -> None:
         if self.world is None:
@@ -146,6 +157,7 @@ def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
     import numpy as np
 
     world_rng, range_rng, vehicle_seed = np.random.default_rng([seed, 1]).spawn(3)
+    faults = TrialFaults(parse_faults(config.faults), seed)
     fc_options = _fc_options(config)
     with ExitStack() as stack:
         vehicle = launcher = None
@@ -172,6 +184,7 @@ def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
             params = VehicleParams.for_autopilot(config.autopilot, config.estimator)
             if config.drift_m_s is not None:
                 params = replace(params, velocity_drift_sigma_mps=config.drift_m_s)
+            params = faults.vehicle_params(params)
             vehicle = SimulatedVehicle(params, autopilot=config.autopilot,
                                        mavlink_url=f"udpout:127.0.0.1:{fc.local_port}",
                                        seed=int(vehicle_seed.integers(2**31)))
@@ -195,14 +208,14 @@ def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
         world = World(world_params, seed=world_rng)
         camera = Camera(CameraParams(), world)
         rangefinder = Rangefinder(seed=range_rng)
-        dut, twin_process = _open_dut(config, stack)
+        dut, twin_process = _open_dut(config, stack, lambda link: faults.serial(link, clock.now))
         capture = None
         if config.camera is not None:
             from companion.camera_source import CaptureCamera
 
             capture = stack.enter_context(CaptureCamera(config.camera))
         yield Rig(config, clock, fc, dut, camera, rangefinder, vehicle, twin_process, launcher,
-                  capture)
+                  capture, faults=faults)
 
 
 def _fc_options(config: RigConfig) -> dict:
@@ -229,14 +242,17 @@ def _run_in_background(stack: ExitStack, vehicle) -> None:
     stack.callback(halt)
 
 
-def _open_dut(config: RigConfig, stack: ExitStack) -> tuple[DutLink, "TwinProcess | None"]:
+def _open_dut(config: RigConfig, stack: ExitStack, serial: Callable[[ByteLink], ByteLink]
+              ) -> tuple[DutLink, "TwinProcess | None"]:
+    """The DUT; ``serial`` turns the in-process twin's byte link into the line it talks over
+    (a fault's noisy one)."""
     from zynq.video import FrameMode
 
     mode = FrameMode.EVERY if config.is_lockstep else FrameMode.LATEST
     if config.dut == TWIN:
         from companion.dut_link import open_in_process_twin
 
-        return stack.enter_context(open_in_process_twin(mode)), None
+        return stack.enter_context(open_in_process_twin(mode, serial=serial)), None
     if config.dut == TWIN_PTY:
         from companion.dut_link import TwinProcess
 

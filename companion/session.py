@@ -112,6 +112,8 @@ class LandingSession:
         finally:
             result.sim_s = rig.clock.now() - self._t0
             result.bad_messages = rig.dut.bad_messages
+            result.faults = rig.faults.label
+            result.fault_counts = rig.faults.counts.as_dict()
             self._stop_dut()
         return result
 
@@ -181,7 +183,7 @@ class LandingSession:
                 pad_seen_s = now  # a real camera: only the DUT knows whether the pad is seen
             elif now - pad_seen_s > cfg.pad_lost_s:
                 return PAD_LOST
-            reply = self._exchange(pose, now)
+            reply = rig.faults.reply(self._exchange(pose, now), now)
             if reply is not None and reply.land:
                 self._progress("DUT: land")
                 self._result.handover_error = self._pad_error(pose)
@@ -213,10 +215,15 @@ class LandingSession:
         # mass, 0.1 m above the camera: that skewed the DUT's metres by 10-20 % near H_L).
         # Only a real flight controller's own DISTANCE_SENSOR is the sensor of record.
         from_estimate = self._result.pose_source == ESTIMATE
-        distance = dut_altitude_m(rig.fc.telemetry if from_estimate else None, pose,
-                                  rig.rangefinder, now)
+        distance = rig.faults.range_reading(
+            dut_altitude_m(rig.fc.telemetry if from_estimate else None, pose, rig.rangefinder,
+                           now), now)
         if distance is not None:
             self._altitude_m = distance
+        altitude = rig.faults.altitude_answer(self._altitude_m, now)
+        if rig.faults.drop_frame():
+            # the frame never reaches the DUT: in lockstep it has nothing to answer this cycle
+            return None if rig.config.is_lockstep else self._poll_dut(altitude)
         if rig.capture is not None:
             frame = rig.capture.read_gray()
         else:
@@ -225,13 +232,13 @@ class LandingSession:
                 # World from telemetry: how old the pose is that this frame is rendered from.
                 age_s = (now - stamp) / rig.config.speed_factor
                 self._result.telemetry_age_ms.append(age_s * 1e3)
-            frame = rig.camera.render_gray(pose)
+            frame = rig.camera.render_gray(rig.faults.camera_pose(pose, now))
         try:
             if rig.config.is_lockstep:
                 timeout = self.config.silent_dut_timeout_s if self._dut_silent else None
-                reply = rig.dut.exchange(frame, now, self._altitude_m, timeout_s=timeout)
+                reply = rig.dut.exchange(frame, now, altitude, timeout_s=timeout)
             else:
-                replies = rig.dut.push(frame, now, self._altitude_m)
+                replies = rig.dut.push(frame, now, altitude)
                 reply = replies[-1] if replies else None
         except DutTimeoutError as exc:
             # A dead DUT would otherwise cost the full timeout on every frame until the
@@ -244,6 +251,15 @@ class LandingSession:
             return None
         self._dut_silent = False
         return reply
+
+    def _poll_dut(self, altitude_m: float) -> DutReply | None:
+        """Real time, no frame this cycle: answer what the DUT asks, take what it sent."""
+        try:
+            replies = self.rig.dut.poll(altitude_m)
+        except DutLinkError as exc:
+            log.debug("no DUT reply: %s", exc)
+            return None
+        return replies[-1] if replies else None
 
     def _pose_time_s(self, from_estimate: bool) -> float | None:
         """When the pose the world follows was received: None for the built-in vehicle in this
@@ -322,6 +338,9 @@ class LandingSession:
             rig.clock.sleep(self.config.hold_before_land_s)
             rig.fc.land()
             rig.fc.wait_landed(self.config.touchdown_timeout_s)
+            pose = rig.pose()
+            if pose is not None:  # where the abort left it: the trajectory's last sample
+                self._sample(rig.clock.now(), pose)
         except BaseException as exc:  # noqa: BLE001 - last resort, whatever failed
             log.warning("abort did not complete (%s); fail-safe", exc)
             rig.fc.fail_safe()

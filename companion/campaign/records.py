@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 from companion.campaign.starts import StartPose
+from companion.faults import COUNT_NAMES
 from companion.result import LandingResult, TrajectorySample
 
 TRIALS_CSV = "trials.csv"
@@ -48,6 +49,16 @@ class TrialRow:
     estimate_error_x_m: float = math.nan
     estimate_error_y_m: float = math.nan
     estimate_error_theta_rad: float = math.nan
+    # The fault profiles injected ("a+b", "" for none) and what they did (FaultCounts).
+    faults: str = ""
+    serial_bytes_corrupted: int = 0
+    serial_bursts: int = 0
+    serial_lines_delayed: int = 0
+    frames_dropped: int = 0
+    frames_delayed: int = 0
+    range_outliers: int = 0
+    range_invalid: int = 0
+    range_dropout_readings: int = 0
 
     @property
     def succeeded(self) -> bool:
@@ -70,7 +81,12 @@ class TrialRow:
             pose_source=result.pose_source or "",
             **_error_columns("handover_error", result.handover_error),
             **_error_columns("estimate_error", result.estimate_error),
+            faults=result.faults, **result.fault_counts,
         )
+
+    @property
+    def fault_counts(self) -> dict[str, int]:
+        return {name: getattr(self, name) for name in COUNT_NAMES}
 
 
 def _error_columns(prefix: str, error: tuple[float, float, float] | None) -> dict[str, float]:

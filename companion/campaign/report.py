@@ -80,12 +80,31 @@ def render_markdown(summary: dict, rows: Sequence[TrialRow], title: str) -> str:
         "| | mean | median | max | min |", "| --- | ---: | ---: | ---: | ---: |",
         f"| this run | {_num(t['mean'], 2)} | {_num(t['median'], 2)} | {_num(t['max'], 2)} | {_num(t['min'], 2)} |",
         "| paper | 43.02 | 43.83 | 59.38 | 25.89 |",
+        *_fault_sections(summary.get("faults")),
         "", "## Figures", "",
         f"![start points]({plots.STARTS_PNG})", "",
         f"![trajectories]({plots.TRAJECTORIES_PNG})", "",
         f"![final errors]({plots.ERRORS_PNG})", "",
     ]
     return "\n".join(lines)
+
+
+def _fault_sections(faults: dict | None) -> list[str]:
+    """One section per injected fault profile: what it does, and what it did in this run."""
+    if not faults or not faults["profiles"]:
+        return []
+    from companion.faults import PROFILES
+
+    lines = ["", "## Faults injected", "",
+             "What every trial was put through (docs/faults.md), and what the faults did over "
+             "the whole run:"]
+    for name in faults["profiles"]:
+        profile = PROFILES[name]
+        lines += ["", f"### {name}", "", f"{profile.summary}: {profile.parameters}."]
+    totals = faults["totals"]
+    lines += ["", "| count | total |", "| --- | ---: |"]
+    lines += [f"| {name} | {value} |" for name, value in totals.items() if value]
+    return lines
 
 
 def _sci(value: float | None) -> str:

@@ -91,7 +91,10 @@ def stored_settings(out: Path) -> dict:
 
 def _differences(stored: dict, settings: dict) -> list[str]:
     named = [(key, stored[key], settings[key]) for key in ("trials", "seed")]
-    named += [(key, stored["rig"].get(key), value) for key, value in settings["rig"].items()]
+    # a setting newer than the stored campaign was at its default there
+    defaults = asdict(RigConfig())
+    named += [(key, stored["rig"].get(key, defaults[key]), value)
+              for key, value in settings["rig"].items()]
     return [f"{key} {old!r} there, {new!r} now" for key, old, new in named if old != new]
 
 

@@ -8,6 +8,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from companion.campaign.records import TrialRow
+from companion.faults import COUNT_NAMES, PROFILES
 
 
 def error_stats(values: Sequence[float]) -> dict[str, float | None]:
@@ -50,7 +51,16 @@ def summarize(rows: Sequence[TrialRow], wall_s: float) -> dict:
         "time_s": time_stats([r.time_s for r in ok]),
         "wall_s": wall_s,
         "sim_s": float(sum(r.sim_s for r in rows)),
+        "faults": fault_totals(rows),
     }
+
+
+def fault_totals(rows: Sequence[TrialRow]) -> dict:
+    """The fault profiles of the trials and what they did, summed (companion/faults)."""
+    profiles = sorted({p for r in rows if r.faults for p in r.faults.split("+")},
+                      key=list(PROFILES).index)
+    totals = {name: sum(getattr(r, name) for r in rows) for name in COUNT_NAMES}
+    return {"profiles": profiles, "totals": totals}
 
 
 def _finite(values) -> list[float]:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -74,26 +75,57 @@ class PositionTarget:
 
 class Arrival:
     """Whether the vehicle has arrived at ``target``: within the position and yaw tolerances
-    without a break for ``settle_s``. Not a speed threshold on the velocity estimate: a
-    drifting estimator (PX4 SIH's is off by 0.2-0.5 m/s for seconds) may never read one while
-    the position holds."""
+    without a break for ``settle_s``, or, where gusts keep it swinging (the `wind` fault: up to
+    0.65 m and 0.08 rad about its hold on the PX4 SIH airframe), holding there on the whole:
+    over ``gust_window_s`` its mean position within twice the tolerance, and every sample
+    within ``gust_factor`` times the position and twice the yaw tolerance. Not a speed
+    threshold on the velocity estimate: a drifting estimator (PX4 SIH's is off by 0.2-0.5 m/s
+    for seconds) may never read one while the position holds."""
 
     def __init__(self, target: PositionTarget, position_tolerance_m: float,
-                 yaw_tolerance_rad: float, settle_s: float) -> None:
+                 yaw_tolerance_rad: float, settle_s: float, gust_window_s: float = 4.0,
+                 gust_factor: float = 3.0) -> None:
         self.target = target
         self._position_m = position_tolerance_m
         self._yaw_rad = yaw_tolerance_rad
         self._settle_s = settle_s
+        self._gust_window_s = gust_window_s
+        self._gust_m = gust_factor * position_tolerance_m
         self._inside_since: float | None = None
+        self._recent: deque[tuple[float, tuple[float, float, float]]] = deque()
 
     def __call__(self, telemetry: Telemetry, now_s: float) -> bool:
         distance, yaw_error, _ = self.target.errors(telemetry)
+        if not math.isfinite(distance):
+            return False
+        # both judged every time (not `or`): each keeps its own record of the recent past
+        settled = self._settled(distance, yaw_error, now_s)
+        held = self._held_on_mean(telemetry, distance, yaw_error, now_s)
+        return settled or held
+
+    def _settled(self, distance: float, yaw_error: float, now_s: float) -> bool:
         if distance > self._position_m or yaw_error > self._yaw_rad:
             self._inside_since = None
             return False
         if self._inside_since is None:
             self._inside_since = now_s
         return now_s - self._inside_since >= self._settle_s
+
+    def _held_on_mean(self, telemetry: Telemetry, distance: float, yaw_error: float,
+                      now_s: float) -> bool:
+        pose, t = telemetry.pose, self.target
+        recent = self._recent
+        if distance > self._gust_m or yaw_error > 2.0 * self._yaw_rad:
+            recent.clear()
+            return False
+        recent.append((now_s, (pose.north_m - t.north_m, pose.east_m - t.east_m,
+                               pose.down_m - t.down_m)))
+        while now_s - recent[0][0] > self._gust_window_s:
+            recent.popleft()
+        if now_s - recent[0][0] < 0.9 * self._gust_window_s:
+            return False
+        mean = [sum(offset[i] for _, offset in recent) / len(recent) for i in range(3)]
+        return math.hypot(*mean) <= 2.0 * self._position_m
 
 
 Target = VelocityTarget | PositionTarget

@@ -42,7 +42,8 @@ def test_summary_matches_hand_computation() -> None:
     assert s["time_s"] == pytest.approx({"mean": 74 / 3, "median": 24.0, "max": 30.0, "min": 20.0})
     assert s["wall_s"] == 5.0 and s["sim_s"] == 120.0
     assert set(s) == {"trials", "success", "failure", "error", "error_at_handover",
-                      "pose_source", "time_s", "wall_s", "sim_s"}
+                      "pose_source", "time_s", "wall_s", "sim_s", "faults"}
+    assert s["faults"]["profiles"] == [] and not any(s["faults"]["totals"].values())
     assert s["error_at_handover"]["x"]["rmse"] is None  # no trial recorded a hand-over
     assert s["pose_source"] == ["ground_truth"]
 

@@ -1,0 +1,79 @@
+"""One short landing per fault profile, end to end through the session, and a fault campaign's
+records (trials.csv columns, summary totals, report sections, resume)."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from companion.campaign.runner import CampaignConfig, run_campaign
+from companion.campaign.starts import StartPose
+from companion.cli import main
+from companion.faults import PROFILES
+from companion.rig import RigConfig
+from companion.session import fly_trial
+
+START = StartPose(1.0, -0.8, 5.5, 30.0)
+
+# What each profile must have done in a landing (a count that stays 0 means it was not there).
+EVIDENCE = {
+    "serial-noise": "serial_bytes_corrupted",
+    "serial-latency": "serial_lines_delayed",
+    "frame-drops": "frames_dropped",
+    "video-latency": "frames_delayed",
+    "rangefinder": "range_outliers",
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("profile", sorted(EVIDENCE))
+def test_lands_under_each_profile_and_counts_what_it_injected(profile):
+    result = fly_trial(RigConfig(faults=profile), START, seed=21)
+    assert result.succeeded, result.reason
+    assert abs(result.error_x_m) < 0.1 and abs(result.error_y_m) < 0.1
+    assert result.faults == profile and result.fault_counts[EVIDENCE[profile]] > 0
+    others = {v for k, v in EVIDENCE.items() if k != profile} - {EVIDENCE[profile]}
+    assert all(result.fault_counts[name] == 0 for name in others)
+
+
+@pytest.mark.slow
+def test_rangefinder_profile_includes_its_descent_dropout():
+    result = fly_trial(RigConfig(faults="rangefinder"), START, seed=21)
+    assert result.succeeded and result.fault_counts["range_dropout_readings"] > 0
+
+
+@pytest.mark.slow
+def test_wind_ends_with_the_vehicle_down_and_near_the_pad():
+    result = fly_trial(RigConfig(faults="wind"), START, seed=21)
+    # a landing, or a safe end: never far from where it was flying
+    assert result.succeeded or result.reason in ("timeout", "pad_lost"), result.reason
+    last = result.trajectory[-1]
+    assert last.altitude_m < 0.3 and (last.north_m ** 2 + last.east_m ** 2) ** 0.5 < 3.0
+
+
+@pytest.mark.slow
+def test_fault_campaign_records_counts_totals_and_a_section_per_profile(tmp_path):
+    out = tmp_path / "mild"
+    summary = run_campaign(out, CampaignConfig(trials=2, seed=3, workers=1,
+                                               rig=RigConfig(faults="frame-drops,rangefinder")))
+    rows = list(csv.DictReader((out / "trials.csv").open()))
+    assert [r["faults"] for r in rows] == ["frame-drops+rangefinder"] * 2
+    assert summary["faults"]["profiles"] == ["frame-drops", "rangefinder"]
+    assert summary["faults"]["totals"]["frames_dropped"] == sum(
+        int(r["frames_dropped"]) for r in rows) > 0
+    report = (out / "report.md").read_text()
+    assert "### frame-drops" in report and "### rangefinder" in report
+    assert json.loads((out / "summary.json").read_text())["faults"] == summary["faults"]
+
+
+def test_faults_command_lists_every_profile_and_a_bad_name_is_one_line(capsys):
+    assert main(["faults"]) == 0
+    listing = capsys.readouterr().out
+    assert all(name in listing for name in [*PROFILES, "mild"])
+    with pytest.raises(SystemExit) as stop:
+        main(["land", "--faults", "frame-drops,hail"])
+    assert stop.value.code == 2
+    error = capsys.readouterr().err.strip()
+    assert len(error.splitlines()) == 1 and "'hail'" in error and "serial-noise" in error
