@@ -107,6 +107,11 @@ class RigConfig:
                 raise ValueError(f"fault {name!r} needs the built-in vehicle in this process; "
                                  "with an external autopilot set its own parameters instead "
                                  "(docs/faults.md)")
+            if name == "mavlink-loss" and (self.launch == "ardupilot" or (
+                    self.fc != BUILTIN and not self.fc.startswith("udpin:"))):
+                raise ValueError("fault 'mavlink-loss' relays UDP links the autopilot sends to "
+                                 "(the built-in vehicle, --px4, --fc udpin://...); ArduPilot's "
+                                 "TCP link is not one")
             if name == "serial-noise" and self.dut != TWIN:
                 raise ValueError("fault 'serial-noise' is injected on the in-process twin's "
                                  "line (--dut twin); on a real serial line, use a noisy cable")
@@ -168,25 +173,41 @@ def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
                 config.launch, config.launch_path, autopilot=config.autopilot,
                 speed_factor=config.speed_factor, seed=int(vehicle_seed.integers(2**31))))
             clock: Clock = WallClock(config.speed_factor)
-            fc = open_flight_controller(launcher.fc_url, clock, backend=config.fc_backend,
-                                        **fc_options)
-            stack.callback(fc.close)
+            fc = _open_external(launcher.fc_url, clock, config, fc_options, faults, stack)
         elif config.fc == BUILTIN:
             from sitl.vehicle.params import VehicleParams
             from sitl.vehicle.vehicle import SimulatedVehicle
 
             holder: list[SimulatedVehicle] = []
-            clock = (LockstepClock(lambda dt: holder[0].advance(dt), LOCKSTEP_TICK_S)
-                            if config.is_lockstep else WallClock())
+            relays: list = []  # the mavlink-loss relay, pumped with every simulation step
+
+            def step(dt: float) -> None:
+                for relay in relays:
+                    relay.pump()
+                holder[0].advance(dt)
+                for relay in relays:
+                    relay.pump()
+
+            clock = (LockstepClock(step, LOCKSTEP_TICK_S) if config.is_lockstep
+                     else WallClock())
             fc = open_flight_controller("udpin://127.0.0.1:0", clock,
                                         backend=config.fc_backend)
             stack.callback(fc.close)
+            vehicle_port = fc.local_port
+            relay = faults.mavlink_relay(fc.local_port, clock.now)
+            if relay is not None:
+                stack.callback(relay.close)
+                vehicle_port = relay.autopilot_port
+                if config.is_lockstep:
+                    relays.append(relay)
+                else:
+                    _pump_in_background(stack, relay)
             params = VehicleParams.for_autopilot(config.autopilot, config.estimator)
             if config.drift_m_s is not None:
                 params = replace(params, velocity_drift_sigma_mps=config.drift_m_s)
             params = faults.vehicle_params(params)
             vehicle = SimulatedVehicle(params, autopilot=config.autopilot,
-                                       mavlink_url=f"udpout:127.0.0.1:{fc.local_port}",
+                                       mavlink_url=f"udpout:127.0.0.1:{vehicle_port}",
                                        seed=int(vehicle_seed.integers(2**31)))
             holder.append(vehicle)
             stack.enter_context(vehicle)
@@ -194,9 +215,7 @@ def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
                 _run_in_background(stack, vehicle)
         else:
             clock = WallClock()
-            fc = open_flight_controller(config.fc, clock, backend=config.fc_backend,
-                                        **fc_options)
-            stack.callback(fc.close)
+            fc = _open_external(config.fc, clock, config, fc_options, faults, stack)
 
         world_params = WorldParams.clean() if config.clean else WorldParams()
         if not config.is_lockstep:
@@ -227,6 +246,41 @@ def _fc_options(config: RigConfig) -> dict:
     from companion.signing import load_signing_key
 
     return {"signing_key": load_signing_key(config.signing_key)}
+
+
+def _open_external(url: str, clock: Clock, config: RigConfig, fc_options: dict,
+                   faults: TrialFaults, stack: ExitStack) -> FlightController:
+    """The client of an autopilot at ``url``; with `mavlink-loss` it listens on a port of its
+    own and the relay takes the URL's (where the autopilot sends)."""
+    from companion.fc import open_flight_controller
+    from companion.fc.url import parse_fc_url
+
+    if not faults.wants_relay:
+        fc = open_flight_controller(url, clock, backend=config.fc_backend, **fc_options)
+        stack.callback(fc.close)
+        return fc
+    endpoint = parse_fc_url(url)
+    if endpoint.scheme != "udpin":
+        raise ValueError(f"fault 'mavlink-loss' relays UDP links the autopilot sends to "
+                         f"(udpin://...); {url} is not one")
+    fc = open_flight_controller("udpin://127.0.0.1:0", clock, backend=config.fc_backend,
+                                **fc_options)
+    stack.callback(fc.close)
+    relay = faults.mavlink_relay(fc.local_port, clock.now, autopilot_port=endpoint.port)
+    stack.callback(relay.close)
+    _pump_in_background(stack, relay)
+    return fc
+
+
+def _pump_in_background(stack: ExitStack, relay) -> None:
+    stop = threading.Event()
+    thread = relay.run_in_background(stop)
+
+    def halt() -> None:
+        stop.set()
+        thread.join(timeout=2.0)
+
+    stack.callback(halt)
 
 
 def _run_in_background(stack: ExitStack, vehicle) -> None:

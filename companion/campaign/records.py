@@ -59,6 +59,8 @@ class TrialRow:
     range_outliers: int = 0
     range_invalid: int = 0
     range_dropout_readings: int = 0
+    mavlink_packets_lost: int = 0
+    mavlink_packets_relayed: int = 0
 
     @property
     def succeeded(self) -> bool:

@@ -32,6 +32,8 @@ class FaultCounts:
     range_outliers: int = 0
     range_invalid: int = 0
     range_dropout_readings: int = 0
+    mavlink_packets_lost: int = 0
+    mavlink_packets_relayed: int = 0
 
     def as_dict(self) -> dict[str, int]:
         return {f.name: getattr(self, f.name) for f in fields(self)}

@@ -37,6 +37,9 @@ PROFILES: dict[str, FaultProfile] = {p.name: p for p in (
     FaultProfile("rangefinder", "outliers, invalid readings and a dropout of the altitude the "
                  "DUT is given", "5 % outliers (uniform 0.1-40 m), 2 % invalid (0 m), one "
                  "1 s dropout during the descent"),
+    FaultProfile("mavlink-loss", "MAVLink packets lost and jittered on the real link to the "
+                 "autopilot, both directions (a UDP relay)", "10 % of packets lost each way, "
+                 "0-50 ms of jitter; UDP links (built-in vehicle, PX4 SITL, --fc udpin://...)"),
     FaultProfile("wind", "steady wind from a random direction, with gusts",
                  "3 m/s steady, gusts up to about 5 m/s (sigma 0.7 m/s per axis, 2 s)",
                  builtin_only=True),
@@ -44,7 +47,7 @@ PROFILES: dict[str, FaultProfile] = {p.name: p for p in (
 
 # Names that stand for several profiles at once.
 COMBINATIONS: dict[str, tuple[str, ...]] = {
-    "mild": ("serial-noise", "serial-latency", "frame-drops", "rangefinder"),
+    "mild": ("serial-noise", "serial-latency", "frame-drops", "rangefinder", "mavlink-loss"),
 }
 
 

@@ -19,6 +19,7 @@ from companion.dut_link import ByteLink, DutReply
 from companion.faults.injectors import (DelayLine, FaultCounts, FrameDrops, NoisyLink,
                                         RangefinderFaults, VideoDelay)
 from companion.faults.profiles import PROFILES
+from companion.faults.relay import LossyRelay
 from sitl.pose import Pose
 
 if TYPE_CHECKING:
@@ -57,6 +58,7 @@ class TrialFaults:
         self._range = (RangefinderFaults(rng("rangefinder"), self.counts)
                        if "rangefinder" in on else None)
         self._wind_rng = rng("wind") if "wind" in on else None
+        self._relay_rng = rng("mavlink-loss") if "mavlink-loss" in on else None
 
     @property
     def label(self) -> str:
@@ -79,6 +81,20 @@ class TrialFaults:
         if self._noise_seed is None:
             return link
         return NoisyLink(link, self._noise_seed, now, self.counts)
+
+    @property
+    def wants_relay(self) -> bool:
+        return self._relay_rng is not None
+
+    def mavlink_relay(self, companion_port: int, now: Callable[[], float],
+                      autopilot_port: int = 0) -> LossyRelay | None:
+        """The lossy relay to put between the autopilot and the client listening on
+        ``companion_port`` (None: no `mavlink-loss`); the autopilot must send to its
+        ``autopilot_port``."""
+        if self._relay_rng is None:
+            return None
+        return LossyRelay(companion_port, self._relay_rng, self.counts, now,
+                          autopilot_port=autopilot_port)
 
     # -- the session, every cycle ---------------------------------------------------------
 

@@ -24,6 +24,7 @@ EVIDENCE = {
     "frame-drops": "frames_dropped",
     "video-latency": "frames_delayed",
     "rangefinder": "range_outliers",
+    "mavlink-loss": "mavlink_packets_lost",
 }
 
 

@@ -166,7 +166,7 @@ def test_profiles_parse_expand_and_reject_unknown_names():
     assert parse_faults("") == ()
     assert parse_faults("wind, frame-drops,wind") == ("frame-drops", "wind")
     assert parse_faults("mild") == ("serial-noise", "serial-latency", "frame-drops",
-                                    "rangefinder")
+                                    "rangefinder", "mavlink-loss")
     with pytest.raises(FaultSpecError, match=r"unknown fault profile 'gusts'; valid: .*wind"):
         parse_faults("mild,gusts")
 
@@ -208,5 +208,52 @@ def test_rig_refuses_faults_it_cannot_inject():
         RigConfig(fc="udpin://127.0.0.1:14540", i_understand_this_flies=True, faults="wind")
     with pytest.raises(ValueError, match="serial-noise"):
         RigConfig(dut="twin-pty", faults="serial-noise")
+    with pytest.raises(ValueError, match="TCP link"):
+        RigConfig(launch="ardupilot", launch_path="arducopter", faults="mavlink-loss")
     with pytest.raises(FaultSpecError):
         RigConfig(faults="bogus")
+
+
+def test_mavlink_relay_loses_a_tenth_each_way_and_delays_the_rest_at_most_50_ms():
+    import socket
+
+    from companion.faults.relay import LossyRelay
+
+    clock, counts = Clock(), FaultCounts()
+    companion = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    autopilot = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    for sock in (companion, autopilot):
+        sock.bind(("127.0.0.1", 0))
+        sock.settimeout(0.0)
+    relay = LossyRelay(companion.getsockname()[1], np.random.default_rng(9), counts, clock.now)
+    try:
+        sent_at: dict[bytes, float] = {}
+        arrived: dict[bytes, float] = {}
+        replies = 0
+        for i in range(2000):
+            clock.t = i * 0.01
+            packet = f"up {i}".encode()
+            autopilot.sendto(packet, ("127.0.0.1", relay.autopilot_port))
+            sent_at[packet] = clock.t
+            relay.pump()
+            for sock, up in ((companion, True), (autopilot, False)):
+                while True:
+                    try:
+                        data, sender = sock.recvfrom(100)
+                    except BlockingIOError:
+                        break
+                    if up:
+                        arrived[data] = clock.t
+                        companion.sendto(b"down " + data, sender)  # answer the relay
+                    else:
+                        replies += 1
+        lost_up = 1 - len(arrived) / len(sent_at)
+        assert 0.08 < lost_up < 0.12
+        assert all(0.0 <= arrived[p] - sent_at[p] <= 0.05 + 0.01 for p in arrived)
+        assert 0.75 < replies / len(arrived) < 0.95          # the way back loses a tenth too
+        total = counts.mavlink_packets_lost + counts.mavlink_packets_relayed
+        assert 0.08 < counts.mavlink_packets_lost / total < 0.12
+    finally:
+        relay.close()
+        companion.close()
+        autopilot.close()
