@@ -141,43 +141,85 @@ def _register_campaign(subparsers: argparse._SubParsersAction) -> None:
                         help="parallel trials (default: number of cores, %(default)s)")
     parser.add_argument("--resume", action="store_true",
                         help="continue an interrupted campaign in --out")
+    parser.add_argument("--fault-matrix", action="store_true",
+                        help="run the campaign once per fault profile (and without faults) "
+                             "into --out/PROFILE and write --out/fault_matrix.md, one table of "
+                             "them (docs/faults.md)")
     _add_rig_arguments(parser)
     parser.set_defaults(handler=_run_campaign)
 
 
 def _run_campaign(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
     from companion.campaign.runner import CampaignConfig, run_campaign, stored_settings
 
+    if args.fault_matrix:
+        return _run_fault_matrix(args)
     defaults = stored_settings(args.out) if args.resume else {"trials": 100, "seed": 0}
     config = CampaignConfig(
         trials=defaults["trials"] if args.trials is None else args.trials,
         seed=defaults["seed"] if args.seed is None else args.seed,
         workers=args.workers, rig=_rig_config(args))
-    bars: list[tqdm] = []
-
-    def on_start(rows) -> None:
-        bar = tqdm(total=config.trials, initial=len(rows), unit="trial", file=sys.stderr,
-                   dynamic_ncols=True, desc="landings")
-        bar.successes = sum(r.succeeded for r in rows)
-        bars.append(bar)
-
-    def on_trial(row) -> None:
-        bar = bars[0]
-        bar.successes += row.succeeded
-        bar.set_postfix(success=f"{bar.successes}/{bar.n + 1}", refresh=False)
-        bar.update(1)
-
-    try:
-        summary = run_campaign(args.out, config, resume=args.resume, on_start=on_start,
-                               on_trial=on_trial)
-    finally:
-        for bar in bars:
-            bar.close()
+    with _ProgressBars(config.trials) as bars:
+        summary = run_campaign(args.out, config, resume=args.resume, **bars.callbacks("landings"))
     print(json.dumps(summary))
     print(f"report: {args.out / 'report.md'}", file=sys.stderr)
     return 0
+
+
+def _run_fault_matrix(args: argparse.Namespace) -> int:
+    from companion.campaign.matrix import MATRIX_MD, NONE, run_fault_matrix
+    from companion.campaign.runner import CampaignConfig, stored_settings
+
+    if args.faults:
+        raise ValueError("--fault-matrix runs every profile itself; leave out --faults")
+    stored = args.out / NONE
+    defaults = (stored_settings(stored) if args.resume and stored.exists()
+                else {"trials": 100, "seed": 0})
+    config = CampaignConfig(
+        trials=defaults["trials"] if args.trials is None else args.trials,
+        seed=defaults["seed"] if args.seed is None else args.seed,
+        workers=args.workers, rig=_rig_config(args))
+    with _ProgressBars(config.trials) as bars:
+        rows = run_fault_matrix(args.out, config, resume=args.resume,
+                                on_campaign=bars.callbacks)
+    print(json.dumps(rows))
+    print(f"fault matrix: {args.out / MATRIX_MD}", file=sys.stderr)
+    return 0
+
+
+class _ProgressBars:
+    """A progress bar per campaign (one, or one per fault profile), closed however it ends."""
+
+    def __init__(self, trials: int) -> None:
+        self._trials = trials
+        self._bars: list = []
+
+    def __enter__(self) -> "_ProgressBars":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for bar in self._bars:
+            bar.close()
+
+    def callbacks(self, label: str) -> dict:
+        """run_campaign's on_start/on_trial for a campaign shown as ``label``."""
+        from tqdm import tqdm
+
+        state: dict = {}
+
+        def on_start(rows) -> None:
+            state["bar"] = tqdm(total=self._trials, initial=len(rows), unit="trial",
+                                file=sys.stderr, dynamic_ncols=True, desc=label)
+            state["successes"] = sum(r.succeeded for r in rows)
+            self._bars.append(state["bar"])
+
+        def on_trial(row) -> None:
+            bar = state["bar"]
+            state["successes"] += row.succeeded
+            bar.set_postfix(success=f"{state['successes']}/{bar.n + 1}", refresh=False)
+            bar.update(1)
+
+        return {"on_start": on_start, "on_trial": on_trial}
 
 
 def _register_report(subparsers: argparse._SubParsersAction) -> None:

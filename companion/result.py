@@ -65,6 +65,10 @@ class LandingResult:
     # The fault profiles of the trial ("a+b", "" for none) and what they did (companion/faults).
     faults: str = ""
     fault_counts: dict[str, int] = field(default_factory=dict)
+    # How the trial left the vehicle: on the ground and disarmed (None: not known, e.g. the
+    # rig never flew), and how far its last known position is from the pad, horizontally.
+    ended_on_ground: bool | None = None
+    end_distance_m: float | None = None
 
     @property
     def succeeded(self) -> bool:
@@ -93,6 +97,8 @@ class LandingResult:
             "error_estimate": _error_dict(self.estimate_error),
             "faults": {"profiles": self.faults.split("+") if self.faults else [],
                        "counts": self.fault_counts},
+            "ended_on_ground": self.ended_on_ground,
+            "end_distance_m": _rounded(self.end_distance_m),
         }
 
 

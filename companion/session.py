@@ -114,6 +114,11 @@ class LandingSession:
             result.bad_messages = rig.dut.bad_messages
             result.faults = rig.faults.label
             result.fault_counts = rig.faults.counts.as_dict()
+            if result.trajectory:
+                last = result.trajectory[-1]
+                pad_north, pad_east = self._pad_position()
+                result.end_distance_m = math.hypot(last.north_m - pad_north,
+                                                   last.east_m - pad_east)
             self._stop_dut()
         return result
 
@@ -281,6 +286,7 @@ class LandingSession:
         touchdown_s, contact = self._descend_to_contact()
         rig.fc.land()
         rig.fc.wait_landed(self.config.touchdown_timeout_s)
+        result.ended_on_ground = True
         pose = rig.pose()
         self._sample(rig.clock.now(), pose)
         result.time_s = touchdown_s - trigger_s
@@ -338,11 +344,13 @@ class LandingSession:
             rig.clock.sleep(self.config.hold_before_land_s)
             rig.fc.land()
             rig.fc.wait_landed(self.config.touchdown_timeout_s)
+            self._result.ended_on_ground = True
             pose = rig.pose()
             if pose is not None:  # where the abort left it: the trajectory's last sample
                 self._sample(rig.clock.now(), pose)
         except BaseException as exc:  # noqa: BLE001 - last resort, whatever failed
             log.warning("abort did not complete (%s); fail-safe", exc)
+            self._result.ended_on_ground = False
             rig.fc.fail_safe()
 
     def _stop_dut(self) -> None:

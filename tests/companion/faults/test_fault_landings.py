@@ -78,3 +78,23 @@ def test_faults_command_lists_every_profile_and_a_bad_name_is_one_line(capsys):
     assert stop.value.code == 2
     error = capsys.readouterr().err.strip()
     assert len(error.splitlines()) == 1 and "'hail'" in error and "serial-noise" in error
+
+
+@pytest.mark.slow
+def test_fault_matrix_runs_every_profile_and_writes_one_table(tmp_path, capsys):
+    out = tmp_path / "matrix"
+    assert main(["campaign", "--fault-matrix", "--trials", "1", "--workers", "1",
+                 "--seed", "4", "--out", str(out)]) == 0
+    rows = json.loads((out / "fault_matrix.json").read_text())
+    assert [r["profile"] for r in rows] == ["none", *PROFILES, "mild"]
+    assert all((out / r["profile"] / "trials.csv").exists() for r in rows)
+    table = (out / "fault_matrix.md").read_text()
+    assert table.count("\n") == len(rows) + 2 and "| mild | " in table
+    for row in rows:
+        assert row["safe_ends"] == row["trials"] == 1, row     # nothing flew on
+    # a second run without --resume refuses the folder; with it, nothing is flown again
+    assert main(["campaign", "--fault-matrix", "--trials", "1", "--out", str(out)]) == 2
+    assert main(["campaign", "--fault-matrix", "--resume", "--out", str(out)]) == 0
+    assert json.loads((out / "fault_matrix.json").read_text()) == rows
+    assert main(["campaign", "--fault-matrix", "--faults", "wind", "--out",
+                 str(tmp_path / "x")]) == 2
