@@ -350,8 +350,18 @@ class LandingSession:
                 self._sample(rig.clock.now(), pose)
         except BaseException as exc:  # noqa: BLE001 - last resort, whatever failed
             log.warning("abort did not complete (%s); fail-safe", exc)
-            self._result.ended_on_ground = False
             rig.fc.fail_safe()
+            self._result.ended_on_ground = self._wait_landed_after_fail_safe()
+
+    def _wait_landed_after_fail_safe(self) -> bool:
+        """Whether the fail-safe (or the autopilot's own) brought the vehicle down, disarmed;
+        best effort, bounded: the link may be the thing that died."""
+        try:
+            self.rig.fc.wait_landed(self.config.touchdown_timeout_s)
+        except BaseException as exc:  # noqa: BLE001 - report, the trial is over anyway
+            log.warning("after the fail-safe the vehicle did not report landed: %s", exc)
+            return False
+        return True
 
     def _stop_dut(self) -> None:
         try:

@@ -1,0 +1,82 @@
+"""Every way a trial can end, produced end to end through the session on the built-in vehicle:
+each leaves the vehicle landed and disarmed, with the reason in the result."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from companion.campaign.starts import StartPose
+from companion.result import CRASH, GEOFENCE, PAD_LOST, TIMEOUT
+from companion.rig import RigConfig
+from companion.safety import SafetyConfig
+from companion.session import SessionConfig, fly_trial
+from sitl.vehicle.commander import Result
+
+pytestmark = pytest.mark.slow
+
+START = StartPose(1.5, -1.0, 6.0, 40.0)
+
+
+def fly(start: StartPose = START, **session):
+    rigs = []
+    result = fly_trial(RigConfig(), start, seed=8, session=SessionConfig(**session),
+                       on_rig=rigs.append)
+    return result, rigs[0].vehicle
+
+
+def assert_ended_safely(result, vehicle, reason: str) -> None:
+    assert result.outcome == "failure" and result.reason == reason, result.reason
+    assert vehicle.landed and not vehicle.armed
+    assert result.ended_on_ground is True
+    assert result.end_distance_m is not None and math.isfinite(result.end_distance_m)
+
+
+def test_geofence_breach_holds_and_lands():
+    result, vehicle = fly(safety=SafetyConfig(geofence_radius_m=1.0))   # the start is 1.8 m out
+    assert_ended_safely(result, vehicle, GEOFENCE)
+    assert result.end_distance_m < 2.5        # landed where it was, not flown anywhere
+
+
+def test_overall_timeout_holds_and_lands():
+    result, vehicle = fly(safety=SafetyConfig(timeout_s=4.0))
+    assert_ended_safely(result, vehicle, TIMEOUT)
+    assert 4.0 <= result.sim_s
+
+
+def test_pad_never_seen_ends_as_pad_lost():
+    # 9 m east of the pad at 5 m, facing north: the pad is far outside the view
+    result, vehicle = fly(StartPose(0.0, 9.0, 5.0, 0.0), pad_lost_s=1.0)
+    assert_ended_safely(result, vehicle, PAD_LOST)
+
+
+def test_touchdown_too_fast_is_a_crash():
+    result, vehicle = fly(crash_speed_m_s=0.1)   # the landing's own 0.7 m/s is too fast now
+    assert result.outcome == "failure" and result.reason == CRASH
+    assert vehicle.landed and not vehicle.armed and result.ended_on_ground is True
+    assert result.error_x_m is not None           # where it came down is still measured
+
+
+def test_refused_hold_falls_back_to_the_fail_safe_which_lands():
+    """The autopilot refuses the abort's hold: the fail-safe's land brings it down."""
+    rigs = []
+
+    def refusing_hold(rig) -> None:
+        rigs.append(rig)
+        set_mode = rig.vehicle.commander.set_mode
+
+        def refuse(now_s, name):
+            # once the landing runs (before it, fly_to's own hold is needed to get there)
+            if name == "AUTO.LOITER" and rig.dut.running:
+                return Result.DENIED
+            return set_mode(now_s, name)
+
+        rig.vehicle.commander.set_mode = refuse
+
+    result = fly_trial(RigConfig(), START, seed=8,
+                       session=SessionConfig(safety=SafetyConfig(timeout_s=4.0)),
+                       on_rig=refusing_hold)
+    vehicle = rigs[0].vehicle
+    assert result.reason == TIMEOUT and result.ended_on_ground is True
+    assert vehicle.landed and not vehicle.armed
