@@ -155,6 +155,7 @@ class DutLink:
         self.unexpected = 0
         self.nudges = 0  # answer sets resent unasked (see _nudge)
         self.last_message: DutMessage | None = None
+        self.twin: InProcessTwin | None = None  # the in-process twin behind it, if that is it
 
     def __enter__(self) -> DutLink:
         return self
@@ -397,9 +398,21 @@ class InProcessTwin:
     that finds nothing sleeps for its timeout, as a silent serial port would.
     """
 
-    def __init__(self, firmware: Firmware) -> None:
+    def __init__(self, firmware: Firmware,
+                 power_on: Callable[[], Firmware] | None = None) -> None:
         self.firmware = firmware
+        self._power_on = power_on
         self._out = bytearray()
+        self.restarts = 0
+
+    def restart(self) -> None:
+        """Power-cycle the twin: a fresh firmware, idle until triggered, with nothing of the
+        landing it was flying (the `dut-reset` fault)."""
+        if self._power_on is None:
+            raise DutLinkError("this twin was made without a way to restart it")
+        self.firmware = self._power_on()
+        self._out.clear()
+        self.restarts += 1
 
     def write(self, data: bytes) -> None:
         self._out += self.firmware.on_serial(data)
@@ -434,9 +447,14 @@ def open_in_process_twin(mode: FrameMode = FrameMode.EVERY, pipeline: str = "fas
     """
     from zynq.firmware import default_firmware
 
-    twin = InProcessTwin(default_firmware(mode, pipeline))
+    def power_on() -> Firmware:
+        return default_firmware(mode, pipeline)
+
+    twin = InProcessTwin(power_on(), power_on)
     line = twin if serial is None else serial(twin)
-    return DutLink(line, _with_sinks(twin, video_sinks), **link_options)
+    link = DutLink(line, _with_sinks(twin, video_sinks), **link_options)
+    link.twin = twin  # the rig restarts it for the dut-reset fault
+    return link
 
 
 def open_serial_dut(url: str, video: FrameSink, baudrate: int = 57600,

@@ -69,6 +69,7 @@ class LandingResult:
     # rig never flew), and how far its last known position is from the pad, horizontally.
     ended_on_ground: bool | None = None
     end_distance_m: float | None = None
+    dut_retriggers: int = 0  # times the DUT fell silent and was triggered again
 
     @property
     def succeeded(self) -> bool:
@@ -98,6 +99,7 @@ class LandingResult:
             "faults": {"profiles": self.faults.split("+") if self.faults else [],
                        "counts": self.fault_counts},
             "ended_on_ground": self.ended_on_ground,
+            "dut_retriggers": self.dut_retriggers,
             "end_distance_m": _rounded(self.end_distance_m),
         }
 

@@ -115,6 +115,9 @@ class RigConfig:
             if name == "serial-noise" and self.dut != TWIN:
                 raise ValueError("fault 'serial-noise' is injected on the in-process twin's "
                                  "line (--dut twin); on a real serial line, use a noisy cable")
+            if name == "dut-reset" and self.dut != TWIN:
+                raise ValueError("fault 'dut-reset' power-cycles the in-process twin (--dut "
+                                 "twin); a board is reset by hand (docs/faults.md)")
         if not 1.0 <= self.frame_rate_hz <= 120.0:
             raise ValueError(f"frame rate must be within 1..120 Hz, got {self.frame_rate_hz}")
 

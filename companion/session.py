@@ -49,6 +49,8 @@ class SessionConfig:
     final_descent_m_s: float = 0.7   # after `l:`, down to the ground (PX4's MPC_LAND_SPEED)
     trajectory_every_s: float = 0.2
     silent_dut_timeout_s: float = 0.05  # wall wait per frame once the DUT has stopped answering
+    retrigger_every_s: float = 1.0   # a DUT silent past the watchdog gets T111 again this often
+    retrigger_timeout_s: float = 0.3  # wall wait for its t:1 (before the watchdog's abort)
 
 
 def dut_altitude_m(telemetry: Telemetry | None, pose: Pose, rangefinder: Rangefinder,
@@ -171,6 +173,7 @@ class LandingSession:
         period = 1.0 / rig.config.frame_rate_hz
         pad_seen_s = trigger_s
         next_sample = trigger_s
+        retriggered_s = -math.inf
         while True:
             rig.fc.poll()  # drain telemetry: with an external autopilot the pose comes from it
             now = clock.now()
@@ -188,6 +191,9 @@ class LandingSession:
                 pad_seen_s = now  # a real camera: only the DUT knows whether the pad is seen
             elif now - pad_seen_s > cfg.pad_lost_s:
                 return PAD_LOST
+            if rig.faults.dut_reset_due(pose.altitude_m) and rig.dut.twin is not None:
+                log.warning("fault: the DUT restarts at %.2f m", pose.altitude_m)
+                rig.dut.twin.restart()
             reply = rig.faults.reply(self._exchange(pose, now), now)
             if reply is not None and reply.land:
                 self._progress("DUT: land")
@@ -203,6 +209,9 @@ class LandingSession:
             result.watchdog_trips = watchdog.trips
             if state is WatchdogState.ABORT:
                 return LINK_LOST
+            if state is WatchdogState.STALE and now - retriggered_s >= cfg.retrigger_every_s:
+                retriggered_s = now
+                self._retrigger()
             received = time.monotonic()
             rig.fc.send_velocity_body(setpoint.forward_m_s, setpoint.right_m_s,
                                       setpoint.down_m_s, math.radians(setpoint.yaw_rate_deg_s))
@@ -212,6 +221,18 @@ class LandingSession:
             self._progress(f"t={now - trigger_s:5.1f}s alt={pose.altitude_m:5.2f}m "
                            f"setpoints={result.setpoints} watchdog={watchdog.trips}")
             clock.sleep(period)
+
+    def _retrigger(self) -> None:
+        """The DUT has been silent past the watchdog: it may have restarted (power, a watchdog
+        of its own) and be idle, waiting for T111. Trigger it again (it starts its landing over
+        from where the vehicle is); a DUT that stays silent leaves the watchdog to abort."""
+        log.warning("DUT silent: triggering it again (T111)")
+        self._result.dut_retriggers += 1
+        try:
+            self.rig.dut.start(timeout_s=self.config.retrigger_timeout_s)
+        except DutLinkError as exc:
+            log.info("no answer to T111: %s", exc)
+        self._dut_silent = False
 
     def _exchange(self, pose: Pose, now: float) -> DutReply | None:
         rig = self.rig

@@ -61,6 +61,8 @@ class TrialRow:
     range_dropout_readings: int = 0
     mavlink_packets_lost: int = 0
     mavlink_packets_relayed: int = 0
+    dut_resets: int = 0
+    dut_retriggers: int = 0     # T111 sent again after the DUT fell silent
     # How the trial left the vehicle: 1 on the ground and disarmed, 0 not, -1 not known; how
     # far from the pad its last known position was.
     ended_on_ground: int = -1
@@ -88,6 +90,7 @@ class TrialRow:
             **_error_columns("handover_error", result.handover_error),
             **_error_columns("estimate_error", result.estimate_error),
             faults=result.faults, **result.fault_counts,
+            dut_retriggers=result.dut_retriggers,
             ended_on_ground=-1 if result.ended_on_ground is None else int(result.ended_on_ground),
             end_distance_m=nan if result.end_distance_m is None else result.end_distance_m,
         )

@@ -40,6 +40,9 @@ PROFILES: dict[str, FaultProfile] = {p.name: p for p in (
     FaultProfile("mavlink-loss", "MAVLink packets lost and jittered on the real link to the "
                  "autopilot, both directions (a UDP relay)", "10 % of packets lost each way, "
                  "0-50 ms of jitter; UDP links (built-in vehicle, PX4 SITL, --fc udpin://...)"),
+    FaultProfile("dut-reset", "the DUT restarts once during the descent (the in-process twin "
+                 "power-cycled; with a board, a manual step)", "once, when the vehicle first "
+                 "comes below a random 1.5-4 m"),
     FaultProfile("wind", "steady wind from a random direction, with gusts",
                  "3 m/s steady, gusts up to about 5 m/s (sigma 0.7 m/s per axis, 2 s)",
                  builtin_only=True),

@@ -59,6 +59,8 @@ class TrialFaults:
                        if "rangefinder" in on else None)
         self._wind_rng = rng("wind") if "wind" in on else None
         self._relay_rng = rng("mavlink-loss") if "mavlink-loss" in on else None
+        self._reset_below_m = (float(rng("dut-reset").uniform(1.5, 4.0))
+                               if "dut-reset" in on else None)
 
     @property
     def label(self) -> str:
@@ -97,6 +99,14 @@ class TrialFaults:
                           autopilot_port=autopilot_port)
 
     # -- the session, every cycle ---------------------------------------------------------
+
+    def dut_reset_due(self, altitude_m: float) -> bool:
+        """Whether the DUT restarts now: once, the first time the vehicle is this low."""
+        if self._reset_below_m is None or altitude_m >= self._reset_below_m:
+            return False
+        self._reset_below_m = None
+        self.counts.dut_resets += 1
+        return True
 
     def drop_frame(self) -> bool:
         """Whether this cycle's frame never reaches the DUT."""

@@ -25,6 +25,7 @@ EVIDENCE = {
     "video-latency": "frames_delayed",
     "rangefinder": "range_outliers",
     "mavlink-loss": "mavlink_packets_lost",
+    "dut-reset": "dut_resets",
 }
 
 
@@ -37,6 +38,14 @@ def test_lands_under_each_profile_and_counts_what_it_injected(profile):
     assert result.faults == profile and result.fault_counts[EVIDENCE[profile]] > 0
     others = {v for k, v in EVIDENCE.items() if k != profile} - {EVIDENCE[profile]}
     assert all(result.fault_counts[name] == 0 for name in others)
+
+
+@pytest.mark.slow
+def test_a_dut_that_restarts_mid_descent_is_triggered_again_and_lands():
+    result = fly_trial(RigConfig(faults="dut-reset"), START, seed=21)
+    assert result.succeeded, result.reason
+    assert result.fault_counts["dut_resets"] == 1 and result.dut_retriggers >= 1
+    assert result.watchdog_trips >= 1            # it noticed through the watchdog
 
 
 @pytest.mark.slow

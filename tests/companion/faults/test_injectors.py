@@ -208,6 +208,8 @@ def test_rig_refuses_faults_it_cannot_inject():
         RigConfig(fc="udpin://127.0.0.1:14540", i_understand_this_flies=True, faults="wind")
     with pytest.raises(ValueError, match="serial-noise"):
         RigConfig(dut="twin-pty", faults="serial-noise")
+    with pytest.raises(ValueError, match="dut-reset"):
+        RigConfig(dut="/dev/ttyUSB1", faults="dut-reset")
     with pytest.raises(ValueError, match="TCP link"):
         RigConfig(launch="ardupilot", launch_path="arducopter", faults="mavlink-loss")
     with pytest.raises(FaultSpecError):
