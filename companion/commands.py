@@ -102,7 +102,11 @@ def _register_land(subparsers: argparse._SubParsersAction) -> None:
                              "above ground (m), yaw (degrees clockwise from north); default "
                              "%(default)s")
     parser.add_argument("--seed", type=int, default=0, help="seed of the world's noise")
-    parser.add_argument("--quiet", action="store_true", help="no live progress on stderr")
+    progress = parser.add_mutually_exclusive_group()
+    progress.add_argument("--quiet", action="store_true", help="no live progress on stderr")
+    progress.add_argument("--progress-lines", action="store_true",
+                          help="progress on stderr one line per step, even when it is not a "
+                               "terminal (for a process that supervises this one)")
     _add_rig_arguments(parser)
     parser.set_defaults(handler=_run_land)
 
@@ -112,12 +116,17 @@ def _run_land(args: argparse.Namespace) -> int:
     from companion.session import fly_trial
 
     start = StartPose.parse(args.start)
-    progress = None if args.quiet or not sys.stderr.isatty() else _print_live
+    progress = (_print_line if args.progress_lines
+                else None if args.quiet or not sys.stderr.isatty() else _print_live)
     result = fly_trial(_rig_config(args), start, seed=args.seed, progress=progress)
-    if progress:
+    if progress is _print_live:
         print(file=sys.stderr)
     print(json.dumps(result.to_json_dict()))
     return 0 if result.succeeded else EXIT_FAILED_LANDING
+
+
+def _print_line(status: str) -> None:
+    print(status, file=sys.stderr, flush=True)
 
 
 def _print_live(status: str) -> None:

@@ -70,6 +70,9 @@ class LandingResult:
     ended_on_ground: bool | None = None
     end_distance_m: float | None = None
     dut_retriggers: int = 0  # times the DUT fell silent and was triggered again
+    # How far (horizontally) the vehicle came down from where a crash fault struck.
+    fault_drift_m: float | None = None
+    fault_to_ground_s: float | None = None  # and how long the autopilot took to land, disarmed
 
     @property
     def succeeded(self) -> bool:
@@ -101,6 +104,8 @@ class LandingResult:
             "ended_on_ground": self.ended_on_ground,
             "dut_retriggers": self.dut_retriggers,
             "end_distance_m": _rounded(self.end_distance_m),
+            "fault_drift_m": _rounded(self.fault_drift_m),
+            "fault_to_ground_s": _rounded(self.fault_to_ground_s),
         }
 
 

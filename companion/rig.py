@@ -102,7 +102,12 @@ class RigConfig:
                              "effect on an external autopilot")
         if self.drift_m_s is not None and not 0.0 <= self.drift_m_s <= 2.0:
             raise ValueError(f"drift must be within 0..2 m/s, got {self.drift_m_s}")
-        for name in parse_faults(self.faults):
+        faults = parse_faults(self.faults)
+        if "companion-crash" in faults and (self.launch is None or len(faults) > 1):
+            raise ValueError("fault 'companion-crash' kills the companion, so the vehicle must "
+                             "live in its own process (--sitl-process, --px4, --ardupilot), and "
+                             "it is flown alone (no other --faults)")
+        for name in faults:
             if PROFILES[name].builtin_only and not self.in_process:
                 raise ValueError(f"fault {name!r} needs the built-in vehicle in this process; "
                                  "with an external autopilot set its own parameters instead "

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 from companion.campaign.starts import StartPose
 from companion.dut_link import DutLinkError, DutReply, DutTimeoutError
+from companion.faults import parse_faults
 from companion.fc import FlightControllerError, LandedState, Telemetry
 from companion.result import (CRASH, FAILURE, GEOFENCE, LINK_LOST, PAD_LOST, SUCCESS, TIMEOUT,
                               LandingResult, TrajectorySample)
@@ -70,6 +71,10 @@ def fly_trial(rig_config: RigConfig, start: StartPose, *, seed: int = 0,
               on_rig: Callable[[Rig], None] | None = None) -> LandingResult:
     """Open a rig, fly one trial, close the rig. ``on_rig`` sees the rig before the flight
     (tests use it to inject faults)."""
+    if "companion-crash" in parse_faults(rig_config.faults):
+        from companion.faults.crash import fly_with_companion_crash
+
+        return fly_with_companion_crash(rig_config, start, seed, progress)
     wall0 = time.monotonic()
     with open_rig(rig_config, seed) as rig:
         if on_rig:

@@ -62,11 +62,14 @@ class TrialRow:
     mavlink_packets_lost: int = 0
     mavlink_packets_relayed: int = 0
     dut_resets: int = 0
+    companion_crashes: int = 0
     dut_retriggers: int = 0     # T111 sent again after the DUT fell silent
     # How the trial left the vehicle: 1 on the ground and disarmed, 0 not, -1 not known; how
     # far from the pad its last known position was.
     ended_on_ground: int = -1
     end_distance_m: float = math.nan
+    fault_drift_m: float = math.nan  # from where a crash fault struck to where it came down,
+    fault_to_ground_s: float = math.nan  # and how long the autopilot took to land and disarm
 
     @property
     def succeeded(self) -> bool:
@@ -93,6 +96,9 @@ class TrialRow:
             dut_retriggers=result.dut_retriggers,
             ended_on_ground=-1 if result.ended_on_ground is None else int(result.ended_on_ground),
             end_distance_m=nan if result.end_distance_m is None else result.end_distance_m,
+            fault_drift_m=nan if result.fault_drift_m is None else result.fault_drift_m,
+            fault_to_ground_s=(nan if result.fault_to_ground_s is None
+                               else result.fault_to_ground_s),
         )
 
     @property

@@ -35,6 +35,7 @@ class FaultCounts:
     mavlink_packets_lost: int = 0
     mavlink_packets_relayed: int = 0
     dut_resets: int = 0
+    companion_crashes: int = 0
 
     def as_dict(self) -> dict[str, int]:
         return {f.name: getattr(self, f.name) for f in fields(self)}

@@ -43,6 +43,10 @@ PROFILES: dict[str, FaultProfile] = {p.name: p for p in (
     FaultProfile("dut-reset", "the DUT restarts once during the descent (the in-process twin "
                  "power-cycled; with a board, a manual step)", "once, when the vehicle first "
                  "comes below a random 1.5-4 m"),
+    FaultProfile("companion-crash", "the companion is killed (SIGKILL) during the descent; the "
+                 "autopilot's own failsafe must bring the vehicle down", "once, when the vehicle "
+                 "first comes below a random 2-4 m; needs the vehicle in its own process "
+                 "(--sitl-process, --px4, --ardupilot); alone"),
     FaultProfile("wind", "steady wind from a random direction, with gusts",
                  "3 m/s steady, gusts up to about 5 m/s (sigma 0.7 m/s per axis, 2 s)",
                  builtin_only=True),

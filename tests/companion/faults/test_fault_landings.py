@@ -95,7 +95,9 @@ def test_fault_matrix_runs_every_profile_and_writes_one_table(tmp_path, capsys):
     assert main(["campaign", "--fault-matrix", "--trials", "1", "--workers", "1",
                  "--seed", "4", "--out", str(out)]) == 0
     rows = json.loads((out / "fault_matrix.json").read_text())
-    assert [r["profile"] for r in rows] == ["none", *PROFILES, "mild"]
+    # every profile the in-process rig can take (companion-crash needs its own process)
+    assert [r["profile"] for r in rows] == [
+        "none", *(p for p in PROFILES if p != "companion-crash"), "mild"]
     assert all((out / r["profile"] / "trials.csv").exists() for r in rows)
     table = (out / "fault_matrix.md").read_text()
     assert table.count("\n") == len(rows) + 2 and "| mild | " in table
@@ -107,3 +109,20 @@ def test_fault_matrix_runs_every_profile_and_writes_one_table(tmp_path, capsys):
     assert json.loads((out / "fault_matrix.json").read_text()) == rows
     assert main(["campaign", "--fault-matrix", "--faults", "wind", "--out",
                  str(tmp_path / "x")]) == 2
+
+
+@pytest.mark.slow
+def test_a_killed_companion_leaves_the_autopilot_to_land_near_where_it_died():
+    """SIGKILL mid-descent, the built-in vehicle in its own process: its own offboard-loss
+    failsafe lands it, disarmed, close to where the companion died."""
+    result = fly_trial(RigConfig(launch="builtin", faults="companion-crash"), START, seed=21)
+    assert result.reason == "companion_crash" and result.fault_counts["companion_crashes"] == 1
+    assert result.ended_on_ground is True and result.fault_to_ground_s < 30.0
+    assert result.fault_drift_m < 1.5 and result.end_distance_m < 3.0
+
+
+def test_companion_crash_needs_the_vehicle_in_its_own_process_and_flies_alone():
+    with pytest.raises(ValueError, match="own process"):
+        RigConfig(faults="companion-crash")
+    with pytest.raises(ValueError, match="alone"):
+        RigConfig(launch="builtin", faults="companion-crash,frame-drops")
