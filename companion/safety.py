@@ -82,8 +82,12 @@ class SetpointWatchdog:
         self._latest, self._latest_s = setpoint, t_s
         self._stale = False
 
+    def age_s(self, t_s: float) -> float:
+        """How long ago the last valid setpoint came (or the watch began)."""
+        return t_s - self._latest_s
+
     def output(self, t_s: float) -> tuple[Setpoint, WatchdogState]:
-        age = t_s - self._latest_s
+        age = self.age_s(t_s)
         if age <= self._config.watchdog_s:
             return self._latest, WatchdogState.LIVE
         if not self._stale:

@@ -50,7 +50,8 @@ class SessionConfig:
     final_descent_m_s: float = 0.7   # after `l:`, down to the ground (PX4's MPC_LAND_SPEED)
     trajectory_every_s: float = 0.2
     silent_dut_timeout_s: float = 0.05  # wall wait per frame once the DUT has stopped answering
-    retrigger_every_s: float = 1.0   # a DUT silent past the watchdog gets T111 again this often
+    retrigger_after_s: float = 1.0   # a DUT silent this long (the watchdog holding the
+    retrigger_every_s: float = 1.0   # vehicle) gets T111 again, at most this often
     retrigger_timeout_s: float = 0.3  # wall wait for its t:1 (before the watchdog's abort)
 
 
@@ -214,7 +215,8 @@ class LandingSession:
             result.watchdog_trips = watchdog.trips
             if state is WatchdogState.ABORT:
                 return LINK_LOST
-            if state is WatchdogState.STALE and now - retriggered_s >= cfg.retrigger_every_s:
+            if (state is WatchdogState.STALE and watchdog.age_s(now) >= cfg.retrigger_after_s
+                    and now - retriggered_s >= cfg.retrigger_every_s):
                 retriggered_s = now
                 self._retrigger()
             received = time.monotonic()
