@@ -78,19 +78,23 @@ class Arrival:
     without a break for ``settle_s``, or, where gusts keep it swinging (the `wind` fault: up to
     0.65 m and 0.08 rad about its hold on the PX4 SIH airframe), holding there on the whole:
     over ``gust_window_s`` its mean position within twice the tolerance, and every sample
-    within ``gust_factor`` times the position and twice the yaw tolerance. Not a speed
+    within ``gust_factor`` times the position and twice the yaw tolerance, once the vehicle has
+    tried to settle for ``gust_after_s`` (so a calm arrival is judged as it always was). Not a
+    speed
     threshold on the velocity estimate: a drifting estimator (PX4 SIH's is off by 0.2-0.5 m/s
     for seconds) may never read one while the position holds."""
 
     def __init__(self, target: PositionTarget, position_tolerance_m: float,
                  yaw_tolerance_rad: float, settle_s: float, gust_window_s: float = 4.0,
-                 gust_factor: float = 3.0) -> None:
+                 gust_factor: float = 3.0, gust_after_s: float = 12.0) -> None:
         self.target = target
         self._position_m = position_tolerance_m
         self._yaw_rad = yaw_tolerance_rad
         self._settle_s = settle_s
         self._gust_window_s = gust_window_s
         self._gust_m = gust_factor * position_tolerance_m
+        self._gust_after_s = gust_after_s
+        self._first_s: float | None = None
         self._inside_since: float | None = None
         self._recent: deque[tuple[float, tuple[float, float, float]]] = deque()
 
@@ -98,10 +102,12 @@ class Arrival:
         distance, yaw_error, _ = self.target.errors(telemetry)
         if not math.isfinite(distance):
             return False
+        if self._first_s is None:
+            self._first_s = now_s
         # both judged every time (not `or`): each keeps its own record of the recent past
         settled = self._settled(distance, yaw_error, now_s)
         held = self._held_on_mean(telemetry, distance, yaw_error, now_s)
-        return settled or held
+        return settled or (held and now_s - self._first_s >= self._gust_after_s)
 
     def _settled(self, distance: float, yaw_error: float, now_s: float) -> bool:
         if distance > self._position_m or yaw_error > self._yaw_rad:
