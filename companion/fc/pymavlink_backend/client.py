@@ -12,6 +12,7 @@ import logging
 import math
 import numbers
 import time
+from collections.abc import Callable
 from typing import Mapping
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -99,7 +100,7 @@ class PymavlinkFlightController(FlightController):
                  setpoint_timeout_s: float = 1.0,
                  offboard_warmup_s: float = 1.0,
                  ack_timeout_s: float = 1.0,
-                 command_retries: int = 2,
+                 command_retries: int = 4,
                  mode_timeout_s: float = 4.0,
                  poll_interval_s: float = 0.02,
                  heartbeat_interval_s: float = 1.0,
@@ -267,8 +268,10 @@ class PymavlinkFlightController(FlightController):
     def _set_stream(self, target: VelocityTarget | PositionTarget | None) -> None:
         self._stream.set(target, self.clock.now())
 
-    def _command(self, command_id: int, *params: float) -> None:
-        """COMMAND_LONG with retries (confirmation counts up) until its matching COMMAND_ACK."""
+    def _command(self, command_id: int, *params: float,
+                 done: Callable[[], bool] = lambda: False) -> None:
+        """COMMAND_LONG with retries (confirmation counts up) until its matching COMMAND_ACK,
+        or until ``done()`` shows its effect (on a lossy link every ACK may be lost)."""
         system, component = self._target
         padded = list(params) + [0.0] * (7 - len(params))
         name = _command_name(command_id)
@@ -283,6 +286,9 @@ class PymavlinkFlightController(FlightController):
                 self.poll()
                 ack = self._acks.pop(command_id, None)
                 if ack is None:
+                    if done():
+                        logger.info("%s took effect; its COMMAND_ACK was lost", name)
+                        return
                     continue
                 if ack.result == mavlink.MAV_RESULT_IN_PROGRESS:
                     deadline = min(self.clock.now() + self._ack_timeout_s,
@@ -368,7 +374,10 @@ class PymavlinkFlightController(FlightController):
         if self.telemetry.armed:
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # as MAVSDK does: never implies disarm
         try:
-            self._command(mavlink.MAV_CMD_DO_SET_MODE, base, main, sub)
+            # HEARTBEAT, not the ACK, is the proof (the wait below): on a lossy link the mode
+            # may change while every ACK is lost
+            self._command(mavlink.MAV_CMD_DO_SET_MODE, base, main, sub,
+                          done=lambda: self.telemetry.mode == mode)
         except CommandRejected as exc:
             raise ModeChangeError(mode, self.telemetry.mode, exc.result, exc.text) from exc
         except CommandTimeout as exc:
@@ -496,7 +505,14 @@ class PymavlinkFlightController(FlightController):
         self._set_stream(None)
 
     def land(self) -> None:
-        self._set_mode(self._need_personality().land_mode)
+        try:
+            self._set_mode(self._need_personality().land_mode)
+        except ModeChangeError as exc:
+            # Already down and disarmed: the land mode may come and go between two HEARTBEATs
+            # (or their loss), and there is nothing left to land.
+            if not (exc.result == "ACCEPTED" and self.telemetry.armed is False):
+                raise
+            logger.info("land: accepted, and the vehicle is already disarmed")
         self._set_stream(None)
 
     def _fail_safe_applies(self) -> bool:

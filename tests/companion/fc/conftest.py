@@ -32,6 +32,7 @@ class ScriptedAutopilot:
         self.heartbeats = True
         self.switch_modes = True  # obey an accepted DO_SET_MODE in the next HEARTBEAT
         self.results: dict[int, int | None] = {}  # command -> result (None: never answer)
+        self.lost_acks: set[int] = set()  # commands obeyed whose ACK the link then loses
         self.before_ack: Callable[[mavlink.MAVLink_command_long_message], None] | None = None
         self.received: list[tuple[float, mavlink.MAVLink_message]] = []
         self.t = 0.0
@@ -75,6 +76,8 @@ class ScriptedAutopilot:
                     self.custom_mode = (int(msg.param2) << 16) | (int(msg.param3) << 24)
                 else:
                     self.custom_mode = int(msg.param2)
+        if msg.command in self.lost_acks:
+            return
         self.mav.command_ack_send(msg.command, result, 0, 0, msg.get_srcSystem(),
                                   msg.get_srcComponent())
 

@@ -112,6 +112,21 @@ def test_mode_change_accepted_but_not_shown_raises_with_both_modes(scripted) -> 
         fc.send_velocity_body(1, 0, 0, 0)  # the failed start left no stream behind
 
 
+def test_a_mode_change_whose_acks_are_all_lost_succeeds_on_the_heartbeat(scripted) -> None:
+    """A lossy radio: the autopilot switched, every ACK was lost; HEARTBEAT is the proof."""
+    fc, peer = scripted(ack_timeout_s=0.3)
+    peer.lost_acks.add(mavlink.MAV_CMD_DO_SET_MODE)
+    fc.land()
+    assert fc.telemetry.mode == "AUTO.LAND"
+    sent = [m for _, m in peer.messages("COMMAND_LONG")
+            if m.command == mavlink.MAV_CMD_DO_SET_MODE]
+    assert 1 <= len(sent) < 5                  # no more retries once HEARTBEAT showed it
+    peer.switch_modes = False                                        # now nothing happens
+    with pytest.raises(ModeChangeError) as info:
+        fc.hold()
+    assert info.value.result == "NO_ACK"
+
+
 def test_refused_mode_change_carries_the_result(scripted) -> None:
     fc, peer = scripted(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, custom_mode=0)
     peer.results[mavlink.MAV_CMD_DO_SET_MODE] = mavlink.MAV_RESULT_DENIED
