@@ -10,7 +10,7 @@ import csv
 import io
 import math
 import os
-from dataclasses import asdict, dataclass, fields
+from dataclasses import MISSING, asdict, dataclass, fields
 from pathlib import Path
 
 from companion.campaign.starts import StartPose
@@ -113,6 +113,7 @@ def _error_columns(prefix: str, error: tuple[float, float, float] | None) -> dic
 
 COLUMNS = [f.name for f in fields(TrialRow)]
 _TYPES = {f.name: f.type for f in fields(TrialRow)}
+_DEFAULTED = {f.name for f in fields(TrialRow) if f.default is not MISSING}
 
 
 def _float_or_nan(text: str) -> float:
@@ -129,6 +130,7 @@ class CampaignFileError(ValueError):
 def append_row(directory: Path, row: TrialRow) -> None:
     path = directory / TRIALS_CSV
     _drop_torn_line(path)
+    _upgrade_columns(directory)
     new_file = not path.exists() or path.stat().st_size == 0
     with path.open("a", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=COLUMNS)
@@ -150,6 +152,38 @@ def _drop_torn_line(path: Path) -> None:
             handle.truncate(data.rfind(b"\n") + 1)
 
 
+def _upgrade_columns(directory: Path) -> None:
+    """A trials.csv written before columns were added: rewrite it with today's columns (the
+    new ones at their defaults), so rows appended now line up with its header."""
+    path = directory / TRIALS_CSV
+    if not path.exists() or path.stat().st_size == 0:
+        return
+    with path.open(newline="") as handle:
+        header = next(csv.reader(handle), None)
+    if header == COLUMNS:
+        return
+    rows = read_rows(directory)
+    tmp = directory / (TRIALS_CSV + ".tmp")
+    with tmp.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=COLUMNS)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: _format(v) for k, v in asdict(row).items()})
+        handle.flush()
+        os.fsync(handle.fileno())
+    tmp.replace(path)
+
+
+def _known_columns(fieldnames: list[str] | None) -> bool:
+    """The campaign's columns, or those of an earlier version: the same in the same order, with
+    only columns that have defaults missing."""
+    if not fieldnames:
+        return False
+    missing = [name for name in COLUMNS if name not in fieldnames]
+    return ([name for name in COLUMNS if name in fieldnames] == fieldnames
+            and all(name in _DEFAULTED for name in missing))
+
+
 def read_rows(directory: Path) -> list[TrialRow]:
     """Every complete row of trials.csv, sorted by trial id. A last line without its line end
     was cut by an interruption and is not a row, even where its fields look whole (a number
@@ -163,7 +197,7 @@ def read_rows(directory: Path) -> list[TrialRow]:
         text = text[:text.rfind("\n") + 1]
     rows: dict[int, TrialRow] = {}
     reader = csv.DictReader(io.StringIO(text, newline=""))
-    if text and reader.fieldnames != COLUMNS:
+    if text and not _known_columns(reader.fieldnames):
         raise CampaignFileError(f"{path} does not have the campaign's columns")
     for line in reader:
         if None in line.values() or None in line:

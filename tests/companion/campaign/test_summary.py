@@ -1,6 +1,7 @@
 """Campaign statistics against a hand-computed example, and the CSV round trip."""
 
 import json
+import csv
 import math
 
 import pytest
@@ -88,6 +89,24 @@ def test_a_torn_last_line_whose_fields_look_whole_is_not_a_row(tmp_path) -> None
     path.write_bytes(path.read_bytes()[:-3])   # cut inside the last field of trial 1
     assert [r.trial for r in read_rows(tmp_path)] == [0]
     append_row(tmp_path, _row(1, "success", 0.03, 0.04, 0.001, 19.0))
+    assert [r.trial for r in read_rows(tmp_path)] == [0, 1]
+
+
+def test_a_trials_csv_of_an_earlier_version_is_read_and_upgraded_on_append(tmp_path) -> None:
+    """Written before the fault columns existed: read with them at their defaults, and the
+    file rewritten with today's columns before a resumed campaign appends to it."""
+    from companion.campaign.records import COLUMNS
+
+    old_columns = COLUMNS[:COLUMNS.index("faults")]
+    row = _row(0, "success", 0.01, 0.02, 0.003, 21.5)
+    with (tmp_path / "trials.csv").open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(old_columns)
+        writer.writerow([getattr(row, c) for c in old_columns])
+    (back,) = read_rows(tmp_path)
+    assert (back.trial, back.error_x_m, back.faults, back.ended_on_ground) == (0, 0.01, "", -1)
+    append_row(tmp_path, _row(1, "failure", math.nan, math.nan, math.nan, math.nan))
+    assert (tmp_path / "trials.csv").read_text().splitlines()[0] == ",".join(COLUMNS)
     assert [r.trial for r in read_rows(tmp_path)] == [0, 1]
 
 
