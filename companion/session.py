@@ -50,6 +50,8 @@ class SessionConfig:
     final_descent_m_s: float = 0.7   # after `l:`, down to the ground (PX4's MPC_LAND_SPEED)
     trajectory_every_s: float = 0.2
     silent_dut_timeout_s: float = 0.05  # wall wait per frame once the DUT has stopped answering
+    land_plausible_below_m: float = 2.0  # an `l:` from higher up (the DUT's H_L is 0.9 m) is
+    # line noise, not a hand-over
     retrigger_after_s: float = 1.0   # a DUT silent this long (the watchdog holding the
     retrigger_every_s: float = 1.0   # vehicle) gets T111 again, at most this often
     retrigger_timeout_s: float = 0.3  # wall wait for its t:1 (before the watchdog's abort)
@@ -201,6 +203,14 @@ class LandingSession:
                 log.warning("fault: the DUT restarts at %.2f m", pose.altitude_m)
                 rig.dut.twin.restart()
             reply = rig.faults.reply(self._exchange(pose, now), now)
+            if reply is not None and reply.land and self._altitude_m > cfg.land_plausible_below_m:
+                # The line has no checksum: one byte of a: or f: corrupted into l: reads as a
+                # hand-over. The DUT says l: only at H_L (0.9 m): higher up it is noise, and the
+                # DUT, still waiting for answers or idle, is triggered again.
+                log.warning("l: at %.2f m is not a hand-over (above %.1f m): line noise; "
+                            "triggering the DUT again", self._altitude_m, cfg.land_plausible_below_m)
+                self._retrigger()
+                reply = None
             if reply is not None and reply.land:
                 self._progress("DUT: land")
                 self._result.handover_error = self._pad_error(pose)

@@ -93,6 +93,41 @@ def test_garbage_on_the_serial_line_is_counted_and_the_landing_still_succeeds() 
     assert result.bad_messages >= 40
 
 
+def test_a_land_forged_by_line_noise_high_up_is_not_a_hand_over() -> None:
+    """`f:` with one byte corrupted is `l:`, inside a cycle: at 4 m and more that cannot be
+    the DUT's hand-over (H_L is 0.9 m), so the companion triggers the DUT again and lands on
+    the pad (under the mild faults it once handed over at 5 m and landed 1.5 m off)."""
+    rigs, forged = [], []
+
+    class ForgingLine:
+        """The in-process twin's line, with the DUT's first f: above 4 m turned into l:."""
+
+        def __init__(self, line) -> None:
+            self._line = line
+
+        def write(self, data: bytes) -> None:
+            self._line.write(data)
+
+        def read(self, timeout: float) -> bytes:
+            data = self._line.read(timeout)
+            if not forged and b"f:" in data and rigs[0].vehicle.pose.altitude_m > 4.0:
+                forged.append(rigs[0].vehicle.pose.altitude_m)
+                data = data.replace(b"f:", b"l:", 1)
+            return data
+
+        def close(self) -> None:
+            self._line.close()
+
+    def forge(rig) -> None:
+        rigs.append(rig)
+        rig.dut._link = ForgingLine(rig.dut._link)  # the serial line between PC and twin
+
+    result = fly_trial(RigConfig(), StartPose.parse("-1,2,6,120"), seed=6, on_rig=forge)
+    assert forged
+    _assert_landed_on_pad(result)
+    assert result.dut_retriggers >= 1
+
+
 def test_pad_out_of_view_at_the_start_is_found_by_the_dut_climbing() -> None:
     """3.6 m north of the pad at 5 m and facing north, the pad is behind the view's edge (as a
     drifting fly-to-start leaves it): the DUT holds, climbs until it sees the pad, then lands."""
