@@ -182,11 +182,22 @@ class DutLink:
         started = time.monotonic()
         self._trigger(False, timeout_s)
         self._trigger(True, max(timeout_s - (time.monotonic() - started), self.retry_s))
+        self._begin()
+
+    def _begin(self) -> None:
+        """Triggered: no cycle of before counts any more (the DUT starts with its next frame)."""
         self._running = True
         self._cycle = self._velocity = self._lost = None
         self._resync = self._nudged_cycle = False
         self._garbled_at_last_message = self._garbled()
         self._unasked.clear()
+
+    def retrigger(self, timeout_s: float = 1.0) -> None:
+        """``T111`` alone, for a DUT that went silent: one that restarted (idle) starts its
+        landing, one that is still running acknowledges and carries on (no ``T000``, which
+        would reset its landing); DutTimeoutError if nothing answers."""
+        self._trigger(True, timeout_s)
+        self._begin()  # a running DUT may lose the reply of the cycle it was in, no more
 
     def stop(self, timeout_s: float = 5.0) -> None:
         """Send ``T000`` every ``retry_s`` until ``t:0`` comes; DutTimeoutError after ``timeout_s``."""

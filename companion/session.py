@@ -241,12 +241,14 @@ class LandingSession:
 
     def _retrigger(self) -> None:
         """The DUT has been silent past the watchdog: it may have restarted (power, a watchdog
-        of its own) and be idle, waiting for T111. Trigger it again (it starts its landing over
-        from where the vehicle is); a DUT that stays silent leaves the watchdog to abort."""
+        of its own) and be idle, waiting for T111. Send T111 alone: a restarted DUT starts its
+        landing over from where the vehicle is, a live one acknowledges and carries on (a
+        T000 first would throw its landing away: under real-time line faults that kept PX4
+        trials from ever landing). A DUT that stays silent leaves the watchdog to abort."""
         log.warning("DUT silent: triggering it again (T111)")
         self._result.dut_retriggers += 1
         try:
-            self.rig.dut.start(timeout_s=self.config.retrigger_timeout_s)
+            self.rig.dut.retrigger(timeout_s=self.config.retrigger_timeout_s)
         except DutLinkError as exc:
             log.info("no answer to T111: %s", exc)
         self._dut_silent = False
