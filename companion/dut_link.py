@@ -198,6 +198,7 @@ class DutLink:
         would reset its landing); DutTimeoutError if nothing answers."""
         self._trigger(True, timeout_s)
         self._begin()  # a running DUT may lose the reply of the cycle it was in, no more
+        self._resync = True  # and gets the answers it may be stuck waiting for
 
     def stop(self, timeout_s: float = 5.0) -> None:
         """Send ``T000`` every ``retry_s`` until ``t:0`` comes; DutTimeoutError after ``timeout_s``."""
