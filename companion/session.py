@@ -47,7 +47,8 @@ class SessionConfig:
     touchdown_timeout_s: float = 30.0
     crash_speed_m_s: float = 2.5   # vertical speed at touchdown above this is a crash
     contact_altitude_m: float = 0.05  # the true centre of mass this low: on the ground
-    final_descent_m_s: float = 0.7   # after `l:`, down to the ground (PX4's MPC_LAND_SPEED)
+    final_descent_m_s: float = 1.0   # after `l:`, down to the ground: blind, so briefly (PX4
+    # SIH drifts about 0.1 m/s meanwhile; 0.7, PX4's MPC_LAND_SPEED, added 10 % more error)
     trajectory_every_s: float = 0.2
     silent_dut_timeout_s: float = 0.05  # wall wait per frame once the DUT has stopped answering
     land_plausible_below_m: float = 2.0  # an `l:` from higher up (the DUT's H_L is 0.9 m) is

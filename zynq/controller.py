@@ -29,7 +29,10 @@ Pad lost: zero velocity at once (through the acceleration limit, so the view doe
 ``lost_timeout_s`` the descent is abandoned (stage back to ``align``) and the vehicle climbs at
 ``lost_climb_m_s`` up to ``lost_climb_ceiling_m``, since a wider view is the only thing the DUT
 can do to find the pad again; the companion's watchdog, geofence and overall timeout still decide
-when to give up. Unknown altitude (no reading for a while): zero velocity, no stage change.
+when to give up. Lost low (below ``low_loss_below_m``, where the view is small and the pad
+usually slipped out past its edge), the vehicle climbs at once and steers back toward where the
+pad was last seen, so the square comes back into view within a second or so and the descent
+goes on. Unknown altitude (no reading for a while): zero velocity, no stage change.
 
 Tilt: the camera is body-fixed and the DUT knows only the altitude, so an acceleration a tilts the
 view by about a/g and shifts the apparent pad by about h * a / g, which feeds back into the law.
@@ -107,9 +110,10 @@ class ControllerConfig:
     max_accel_m_s2: float = 1.0     # rate limit of the velocity command (tilt of the view)
     # Windows.
     align_window_m: float = 0.10    # |position error| to start (and keep full speed of) descent,
-    align_window_per_m: float = 0.05  # or this * camera height if larger (0.5 m at 10 m)
+    align_window_per_m: float = 0.1  # or this * camera height if larger (0.8 m at 8 m: the
+    # descent's taper keeps correcting, and the gain grows as the height falls)
     align_window_rad: float = 0.05  # |heading error| likewise
-    dwell_s: float = 1.0            # both inside the window for this long before descending
+    dwell_s: float = 0.5            # both inside the window for this long before descending
     descent_stop_factor: float = 3.0  # descent speed falls to 0 at this many windows of error
     land_window_m: float = 0.05     # at H_L, `land` only inside this ...
     land_window_rad: float = 0.03   # ... and this, ...
@@ -123,6 +127,7 @@ class ControllerConfig:
     lost_timeout_s: float = 2.0     # hold this long, then abandon descent and climb
     lost_climb_m_s: float = 0.5
     lost_climb_ceiling_m: float = 12.0
+    low_loss_below_m: float = 2.5   # lost below this camera height: climb at once, steer back
     lost_land_margin_m: float = 0.4  # lost this little above H_L, within 2 land windows: ...
     lost_land_s: float = 0.3        # ... land after this long instead of climbing
     max_dt_s: float = 0.5           # a longer gap between updates counts as this (safe integration)
@@ -135,7 +140,7 @@ class ControllerConfig:
                     "align_window_m", "align_window_rad", "land_window_m", "land_window_rad",
                     "land_max_speed_m_s", "rate_filter_s", "land_window_relax_s",
                     "land_window_relax_max", "yaw_edge_above_m",
-                    "lost_climb_ceiling_m", "max_dt_s")
+                    "lost_climb_ceiling_m", "low_loss_below_m", "max_dt_s")
         non_negative = ("camera_forward_m", "camera_down_m", "ki_ratio", "integral_limit_m_s",
                         "integral_zone_per_m", "integral_zone_rad", "descent_min_m_s",
                         "descent_floor_per_m", "align_window_per_m", "dwell_s", "land_dwell_s",
@@ -241,6 +246,7 @@ class LandingController:
         self._estimate: AltitudeEstimate | None = None
         self._held_altitude: float | None = None  # what align holds (latched on entry)
         self._seek: tuple[float, float] | None = None  # toward a pad last seen at the edge
+        self._lost_low: tuple[float, float, float] | None = None  # (K1, forward, right) then
 
     def update(self, measurement: PadMeasurement | None, altitude_m: float | None,
                t_s: float) -> ControlCommand:
@@ -393,6 +399,11 @@ class LandingController:
         if self._lost_since is None:
             self._lost_since = t_s
             last = self._error
+            self._lost_low = None
+            if (last is not None and estimate is not None
+                    and estimate.altitude_m < cfg.low_loss_below_m):
+                k1 = min(cfg.k1_xy, cfg.k1_height_m_s / max(0.05, estimate.altitude_m))
+                self._lost_low = (k1, last.forward_m, last.right_m)
             self._lost_centred = (self._stage == DESCEND and last is not None
                                   and last.distance_m <= 2.0 * cfg.land_window_m
                                   and abs(last.heading_rad) <= 2.0 * cfg.land_window_rad)
@@ -412,6 +423,12 @@ class LandingController:
                         estimate.altitude_m)
             return self._land()
         vz = 0.0 if estimate is None else self._hold_altitude(estimate.altitude_m)
+        if self._lost_low is not None and estimate is not None:
+            # Lost low: a wider view at once (the detector keeps the square's heading for a
+            # while, so the square alone is recognised again; holding H_L for the timeout and
+            # then climbing to where the whole pad fits cost 10-30 s a time on PX4 SIH)
+            vz = -cfg.lost_climb_m_s
+            self._held_altitude = None
         if t_s - self._lost_since >= cfg.lost_timeout_s:
             if self._stage == DESCEND:
                 logger.info("pad lost for %.1f s: descent abandoned, climbing to look for it",
@@ -427,6 +444,12 @@ class LandingController:
         # (seen for a frame or two each time, a slow vehicle never got there).
         seeking = self._seek is not None and t_s - self._lost_since < cfg.lost_timeout_s
         horizontal = self._seek if seeking else self._integral
+        if self._lost_low is not None:
+            # Lost low: the P part goes on toward the pad's last place as if it were still
+            # seen, with the vehicle covering the distance as commanded (decays as exp(-K1 t)).
+            k1, forward, right = self._lost_low
+            decay = k1 * math.exp(-k1 * (t_s - self._lost_since))
+            horizontal = (self._integral[0] + decay * forward, self._integral[1] + decay * right)
         return self._output((*horizontal, vz), 0.0, dt)
 
     # -- helpers ----------------------------------------------------------------------------

@@ -168,7 +168,7 @@ def test_descent_starts_only_after_the_dwell_inside_the_window():
 
 
 @pytest.mark.parametrize("off", [
-    {"x_px": 40.0},             # 0.375 m off at 6 m: outside the 0.3 m window
+    {"x_px": 1.25 * window(6.0) * RAW.focal_px / 6.0},  # a quarter beyond the window at 6 m
     {"theta_rad": 0.08},        # heading not converged: the paper's weakness
 ])
 def test_no_descent_while_outside_the_window(off):
@@ -179,11 +179,11 @@ def test_no_descent_while_outside_the_window(off):
 
 def test_leaving_the_window_restarts_the_dwell():
     ctrl = LandingController(RAW)
-    _, t = run(ctrl, centred(6.0), 6.0, 0.7)
+    _, t = run(ctrl, centred(6.0), 6.0, RAW.dwell_s - 2 * DT)
     _, t = run(ctrl, centred(6.0, theta_rad=0.1), 6.0, DT, t)
-    _, t = run(ctrl, centred(6.0), 6.0, 0.7, t)
+    _, t = run(ctrl, centred(6.0), 6.0, RAW.dwell_s - 2 * DT, t)
     assert ctrl.stage == "align"
-    run(ctrl, centred(6.0), 6.0, 0.5, t)
+    run(ctrl, centred(6.0), 6.0, 4 * DT, t)
     assert ctrl.stage == "descend"
 
 
@@ -439,3 +439,24 @@ def test_pad_lost_keeps_the_drift_compensation_the_integral_learnt():
     assert integral_vy > 0.01
     lost, _ = run(ctrl, None, 3.0, 0.5, t)
     assert lost.vy_m_s == pytest.approx(integral_vy) and lost.yaw_rate_deg_s == 0.0
+
+
+def test_pad_lost_low_climbs_at_once_and_steers_back_to_where_it_was_seen():
+    """Near H_L the pad slips out past the view's edge: the vehicle widens the view at once and
+    goes on toward the pad's last place (the P part, decaying as if the vehicle covered the
+    distance); a pad lost high up is held for lost_timeout_s first (test above)."""
+    h = 1.5
+    ctrl, t = descending()
+    _, t = descend_to(ctrl, t, 6.0, h)
+    off = 0.2                                          # last seen 0.2 m to the right
+    seen, t = run(ctrl, centred(h, x_px=off * RAW.focal_px / h), h, 3 * DT, t)
+    assert seen.vy_m_s == pytest.approx(k1(h) * off, rel=0.05)  # filtered altitude lags a little
+    lost = [ctrl.update(None, h, t + i * DT) for i in range(round(RAW.lost_timeout_s / DT) - 1)]
+    assert all(cmd.vz_m_s == pytest.approx(-RAW.lost_climb_m_s) for cmd in lost)
+    assert lost[0].vy_m_s == pytest.approx(seen.vy_m_s, rel=0.1)
+    assert all(a.vy_m_s > b.vy_m_s > 0 for a, b in zip(lost, lost[1:]))
+    steered = sum(cmd.vy_m_s for cmd in lost) * DT   # the distance it was told to cover
+    assert 0.7 * off < steered < off
+    assert ctrl.stage == "descend" and all(cmd.yaw_rate_deg_s == 0.0 for cmd in lost)
+    found, _ = run(ctrl, centred(h + 0.3), h + 0.3, DT, t + len(lost) * DT)
+    assert ctrl.stage == "descend" and found.vz_m_s > 0   # seen again in time: on down

@@ -57,13 +57,15 @@ class MarkerDetector:
     """Satisfies :class:`zynq.measurement.PadDetector`; the fast PL path unless told otherwise.
 
     ``max_gap_frames``: frames without the pad after which the heading prior is forgotten and the
-    square-only mode waits for the full pad again (at 20 frames/s and the controller's 60 deg/s
-    yaw limit, 10 frames turn at most 30 degrees, below the 45 degrees of ambiguity).
+    square-only mode waits for the full pad again. 50 frames (2 s at 25 frames/s): while the pad
+    is lost the controller commands no yaw, so the heading stays within the 45 degrees of
+    ambiguity, and a pad lost near H_L is recognised from its square alone when it comes back
+    (with 10 frames the vehicle had to climb to where the whole pad fits: 10-30 s a time).
     """
 
     def __init__(self, pipeline: Pipeline | None = None,
                  geometry: PadGeometry | None = None,
-                 square_params: SquareParams | None = None, max_gap_frames: int = 10) -> None:
+                 square_params: SquareParams | None = None, max_gap_frames: int = 50) -> None:
         if max_gap_frames < 0:
             raise ValueError(f"max_gap_frames must be >= 0, got {max_gap_frames}")
         self.pipeline = pipeline or FastPipeline()
