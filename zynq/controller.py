@@ -275,8 +275,7 @@ class LandingController:
             self._inside_since = None
             return self._output((0.0, 0.0, 0.0), 0.0, dt)
 
-        camera_h = max(0.05, estimate.altitude_m - (
-            cfg.camera_down_m if cfg.altitude_reference == "body" else 0.0))
+        camera_h = self._camera_height(estimate)
         error = pad_error(measurement, camera_h, cfg)
         error = PadError(error.forward_m, error.right_m, self._unflip(error.heading_rad))
         self._track_rate(error, dt)
@@ -325,7 +324,7 @@ class LandingController:
     def _horizontal(self, error: PadError, camera_h: float, dt: float) -> tuple[float, float]:
         """PI on the body-frame error, K1 falling with height (see docs/controller.md)."""
         cfg = self._config
-        k1 = min(cfg.k1_xy, cfg.k1_height_m_s / camera_h)
+        k1 = self._gain(camera_h)
         ki = cfg.ki_ratio * k1 * k1
         ix, iy = self._integral
         if (error.distance_m <= cfg.integral_zone_per_m * camera_h
@@ -400,10 +399,9 @@ class LandingController:
             self._lost_since = t_s
             last = self._error
             self._lost_low = None
-            if (last is not None and estimate is not None
-                    and estimate.altitude_m < cfg.low_loss_below_m):
-                k1 = min(cfg.k1_xy, cfg.k1_height_m_s / max(0.05, estimate.altitude_m))
-                self._lost_low = (k1, last.forward_m, last.right_m)
+            camera_h = None if estimate is None else self._camera_height(estimate)
+            if last is not None and camera_h is not None and camera_h < cfg.low_loss_below_m:
+                self._lost_low = (self._gain(camera_h), last.forward_m, last.right_m)
             self._lost_centred = (self._stage == DESCEND and last is not None
                                   and last.distance_m <= 2.0 * cfg.land_window_m
                                   and abs(last.heading_rad) <= 2.0 * cfg.land_window_rad)
@@ -453,6 +451,15 @@ class LandingController:
         return self._output((*horizontal, vz), 0.0, dt)
 
     # -- helpers ----------------------------------------------------------------------------
+
+    def _camera_height(self, estimate: AltitudeEstimate) -> float:
+        cfg = self._config
+        return max(0.05, estimate.altitude_m - (
+            cfg.camera_down_m if cfg.altitude_reference == "body" else 0.0))
+
+    def _gain(self, camera_h: float) -> float:
+        """K1: at most ``k1_xy``, falling as 1/h above (tilt coupling, docs/controller.md)."""
+        return min(self._config.k1_xy, self._config.k1_height_m_s / camera_h)
 
     def _land(self) -> ControlCommand:
         self._stage = LANDED
