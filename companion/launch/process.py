@@ -54,7 +54,10 @@ class LaunchPlan:
 
 
 def _die_with_parent() -> None:
-    """In the child before exec: SIGTERM when the parent dies (Linux; elsewhere a no-op)."""
+    """In the child before exec: SIGTERM when the parent dies (Linux; elsewhere a no-op), and
+    SIGINT back to its default: a companion started from a shell that ignores SIGINT (a
+    background job) would pass that on, and the clean stop (SIGINT) would end in SIGKILL."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
     try:
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
     except (OSError, AttributeError):

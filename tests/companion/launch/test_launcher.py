@@ -105,6 +105,25 @@ def test_a_child_that_ignores_sigint_is_killed() -> None:
     assert _gone(pid)
 
 
+def test_a_companion_started_with_sigint_ignored_still_stops_its_sitl_cleanly() -> None:
+    """A background shell job starts with SIGINT ignored, and children inherit that: the
+    launcher gives the SITL the default back, so the stop is a Ctrl-C, not a SIGKILL."""
+    plan = _python_plan("""
+        import signal, time
+        print("ignored" if signal.getsignal(signal.SIGINT) is signal.SIG_IGN else "default",
+              flush=True)
+        time.sleep(60)
+    """)
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        launcher = Launcher(plan, stop_timeout_s=5.0)
+        launcher.start()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    time.sleep(0.5)
+    assert launcher.stop() == -signal.SIGINT
+
+
 def test_a_child_that_dies_before_its_heartbeat_is_reported_with_its_output() -> None:
     plan = _python_plan("import sys; print('px4: no such airframe'); sys.exit(3)", name="fake px4")
     with pytest.raises(LaunchError, match=r"fake px4 exited with code 3 .*no such airframe"):
