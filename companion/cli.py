@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import re
 import sys
 from collections.abc import Sequence
@@ -80,6 +81,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("hil-landing: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader went away (`decode ... | head`): stop quietly, as Unix tools do; stdout
+        # to /dev/null so that the interpreter's final flush does not complain again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (HilLandingError, ValueError, OSError) as exc:
         print(f"hil-landing {args.command}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -6,6 +6,7 @@ import argparse
 import json
 import os
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 EXIT_FAILED_LANDING = 1
@@ -107,6 +108,11 @@ def _register_land(subparsers: argparse._SubParsersAction) -> None:
     progress.add_argument("--progress-lines", action="store_true",
                           help="progress on stderr one line per step, even when it is not a "
                                "terminal (for a process that supervises this one)")
+    parser.add_argument("--record", metavar="DIR",
+                        help="record the trial into DIR (new or empty): mavlink.tlog, serial.cap, "
+                             "frames/ + frames.csv, result.json (docs/recording.md)")
+    parser.add_argument("--record-no-images", action="store_true",
+                        help="with --record: frames.csv without the PNG files")
     _add_rig_arguments(parser)
     parser.set_defaults(handler=_run_land)
 
@@ -118,7 +124,15 @@ def _run_land(args: argparse.Namespace) -> int:
     start = StartPose.parse(args.start)
     progress = (_print_line if args.progress_lines
                 else None if args.quiet or not sys.stderr.isatty() else _print_live)
-    result = fly_trial(_rig_config(args), start, seed=args.seed, progress=progress)
+    rig = _rig_config(args)
+    if args.record_no_images and args.record is None:
+        raise ValueError("--record-no-images goes with --record DIR")
+    if args.record is not None:
+        from companion.recording import check_record_folder
+
+        check_record_folder(args.record)  # before anything boots or flies
+        rig = replace(rig, record=args.record, record_frames=not args.record_no_images)
+    result = fly_trial(rig, start, seed=args.seed, progress=progress)
     if progress is _print_live:
         print(file=sys.stderr)
     print(json.dumps(result.to_json_dict()))
@@ -150,6 +164,9 @@ def _register_campaign(subparsers: argparse._SubParsersAction) -> None:
                         help="parallel trials (default: number of cores, %(default)s)")
     parser.add_argument("--resume", action="store_true",
                         help="continue an interrupted campaign in --out")
+    parser.add_argument("--record", action="store_true",
+                        help="record each trial into --out/recordings/trial_NNNN (as land "
+                             "--record, without the PNG frames: frames.csv only)")
     parser.add_argument("--fault-matrix", action="store_true",
                         help="run the campaign once per fault profile (and without faults) "
                              "into --out/PROFILE and write --out/fault_matrix.md, one table of "
@@ -167,7 +184,7 @@ def _run_campaign(args: argparse.Namespace) -> int:
     config = CampaignConfig(
         trials=defaults["trials"] if args.trials is None else args.trials,
         seed=defaults["seed"] if args.seed is None else args.seed,
-        workers=args.workers, rig=_rig_config(args))
+        workers=args.workers, rig=_rig_config(args), record=args.record)
     with _ProgressBars(config.trials) as bars:
         summary = run_campaign(args.out, config, resume=args.resume, **bars.callbacks("landings"))
     print(json.dumps(summary))

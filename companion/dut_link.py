@@ -157,6 +157,20 @@ class DutLink:
         self.last_message: DutMessage | None = None
         self.twin: InProcessTwin | None = None  # the in-process twin behind it, if that is it
 
+    @property
+    def next_frame_id(self) -> int:
+        """The id the next frame sent will carry."""
+        return self._next_id
+
+    def figures_for(self, altitude_m: float) -> tuple[int, int]:
+        """The (ring, square) sizes in pixels an ``f:`` at ``altitude_m`` is answered with."""
+        return self._figures(altitude_m)
+
+    def record_serial(self, sink: Callable[[str, bytes], None]) -> None:
+        """Show every chunk of bytes that crosses the line to ``sink(sender, data)``, sender
+        "pc" or "dut" (a recording's serial.cap)."""
+        self._link = _RecordedLink(self._link, sink)
+
     def __enter__(self) -> DutLink:
         return self
 
@@ -401,6 +415,27 @@ class DutLink:
     def close(self) -> None:
         self._link.close()
         self._video.close()
+
+
+class _RecordedLink:
+    """A byte link that shows what crosses it, both ways, to ``sink``."""
+
+    def __init__(self, link: ByteLink, sink: Callable[[str, bytes], None]) -> None:
+        self._link = link
+        self._sink = sink
+
+    def write(self, data: bytes) -> None:
+        self._sink("pc", data)
+        self._link.write(data)
+
+    def read(self, timeout: float) -> bytes:
+        data = self._link.read(timeout)
+        if data:
+            self._sink("dut", data)
+        return data
+
+    def close(self) -> None:
+        self._link.close()
 
 
 class InProcessTwin:

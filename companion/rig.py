@@ -42,6 +42,7 @@ if TYPE_CHECKING:
     from companion.camera_source import CaptureCamera
     from companion.dut_link import TwinProcess
     from companion.launch import Launcher
+    from companion.recording import Recording
     from sitl.vehicle.vehicle import SimulatedVehicle
 
 log = logging.getLogger(__name__)
@@ -76,6 +77,8 @@ class RigConfig:
     signing_key: str | None = None  # MAVLink 2 signing key: 64 hex digits or a file
     i_understand_this_flies: bool = False  # consent to arm an autopilot we did not start
     faults: str = ""              # fault profiles, comma-separated (companion/faults)
+    record: str | None = None     # a folder to record the trial into (companion/recording)
+    record_frames: bool = True    # ... with the frames as PNG files (frames.csv regardless)
 
     def __post_init__(self) -> None:
         if self.autopilot not in ("px4", "ardupilot"):
@@ -150,6 +153,7 @@ class Rig:
     capture: "CaptureCamera | None" = None  # a real camera, when frames come from one
     world: WorldPose | None = None         # the pose the world follows (made if not given)
     faults: TrialFaults = field(default_factory=TrialFaults)  # injected faults (none default)
+    recording: "Recording | None" = None   # where this trial is recorded, if it is
 
     def __post_init__(self) -> None:
         if self.world is None:
@@ -241,8 +245,25 @@ def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
             from companion.camera_source import CaptureCamera
 
             capture = stack.enter_context(CaptureCamera(config.camera))
+        recording = _open_recording(config, clock, fc, dut, stack)
         yield Rig(config, clock, fc, dut, camera, rangefinder, vehicle, twin_process, launcher,
-                  capture, faults=faults)
+                  capture, faults=faults, recording=recording)
+
+
+def _open_recording(config: RigConfig, clock: Clock, fc: FlightController, dut: DutLink,
+                    stack: ExitStack) -> "Recording | None":
+    """The trial's recording, wired to both links, when ``config.record`` names a folder."""
+    if config.record is None:
+        return None
+    from companion.recording import open_recording
+
+    recording = stack.enter_context(open_recording(config.record, clock,
+                                                   frames=config.record_frames))
+    if not fc.record_mavlink(recording.mavlink):
+        log.warning("--record: no mavlink.tlog with --fc-backend %s (its server owns the "
+                    "link); the serial line, frames and result are recorded", config.fc_backend)
+    dut.record_serial(recording.serial_chunk)
+    return recording
 
 
 def _fc_options(config: RigConfig) -> dict:

@@ -84,7 +84,9 @@ def fly_trial(rig_config: RigConfig, start: StartPose, *, seed: int = 0,
         if on_rig:
             on_rig(rig)
         result = LandingSession(rig, session or SessionConfig(), progress).fly(start)
-    result.wall_s = time.monotonic() - wall0
+        result.wall_s = time.monotonic() - wall0
+        if rig.recording is not None:  # again, now with the wall time
+            rig.recording.write_result(result.to_json_dict())
     return result
 
 
@@ -131,6 +133,8 @@ class LandingSession:
                 result.end_distance_m = math.hypot(last.north_m - pad_north,
                                                    last.east_m - pad_east)
             self._stop_dut()
+            if rig.recording is not None:
+                rig.recording.write_result(result.to_json_dict())
         return result
 
     # --- phases ------------------------------------------------------------------------
@@ -270,6 +274,7 @@ class LandingSession:
         if rig.faults.drop_frame():
             # the frame never reaches the DUT: in lockstep it has nothing to answer this cycle
             return None if rig.config.is_lockstep else self._poll_dut(altitude)
+        view = pose  # what a recording says the frame shows
         if rig.capture is not None:
             frame = rig.capture.read_gray()
         else:
@@ -278,7 +283,11 @@ class LandingSession:
                 # World from telemetry: how old the pose is that this frame is rendered from.
                 age_s = (now - stamp) / rig.config.speed_factor
                 self._result.telemetry_age_ms.append(age_s * 1e3)
-            frame = rig.camera.render_gray(rig.faults.camera_pose(pose, now))
+            view = rig.faults.camera_pose(pose, now)
+            frame = rig.camera.render_gray(view)
+        if rig.recording is not None:
+            rig.recording.frame(rig.dut.next_frame_id, now, view, altitude,
+                                rig.dut.figures_for(altitude), frame)
         try:
             if rig.config.is_lockstep:
                 timeout = self.config.silent_dut_timeout_s if self._dut_silent else None

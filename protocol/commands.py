@@ -15,11 +15,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="decode a capture of the serial protocol into JSON lines",
         description="Decode the bytes one side sent (a capture file, or - for stdin) and print "
         "one JSON object per message, then a summary line with the counts of messages, "
-        "skipped bytes and malformed frames.",
+        "skipped bytes and malformed frames. A recording's serial.cap (both directions, "
+        "timed; docs/recording.md) is recognised by its header: its records carry t_s and "
+        "from, and --from picks one side.",
     )
     decode.add_argument(
-        "--from", dest="direction", choices=DIRECTIONS, required=True,
-        help="which side sent the bytes: pc (4-byte frames Am/Ac/C/S/T) or dut (c:data lines)",
+        "--from", dest="direction", choices=DIRECTIONS, default=None,
+        help="which side sent the bytes: pc (4-byte frames Am/Ac/C/S/T) or dut (c:data lines); "
+        "required for a raw one-way capture",
     )
     decode.add_argument("file", metavar="FILE", help="capture file, or - for stdin")
     decode.set_defaults(handler=_decode)
@@ -39,6 +42,7 @@ def _decode(args: argparse.Namespace) -> int:
     import json
 
     from protocol.capture import decode_capture
+    from protocol.timed_capture import MAGIC, decode_timed_capture, is_timed_capture
 
     live = args.file == "-"  # stdin may be a live port: show each message as it comes
     try:
@@ -46,7 +50,14 @@ def _decode(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise OSError(f"cannot read {args.file}: {exc.strerror}") from exc
     with stream as capture:
-        for record in decode_capture(capture, args.direction):
+        if not live and is_timed_capture(capture.peek(len(MAGIC))):
+            records = decode_timed_capture(capture, args.direction)
+        elif args.direction is None:
+            raise ValueError(f"{args.file} is a raw one-way capture: say which side sent it "
+                             "with --from pc or --from dut")
+        else:
+            records = decode_capture(capture, args.direction)
+        for record in records:
             print(json.dumps(record), flush=live)
     return 0
 

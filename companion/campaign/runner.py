@@ -10,9 +10,10 @@ import json
 import logging
 import multiprocessing
 import os
+import shutil
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,7 @@ from protocol.errors import HilLandingError
 log = logging.getLogger(__name__)
 
 CAMPAIGN_JSON = "campaign.json"
+RECORDINGS_DIR = "recordings"
 
 
 class CampaignError(HilLandingError):
@@ -39,6 +41,7 @@ class CampaignConfig:
     seed: int = 0
     workers: int = field(default_factory=lambda: os.cpu_count() or 1)
     rig: RigConfig = field(default_factory=RigConfig)
+    record: bool = False  # each trial into recordings/trial_NNNN (no PNG frames)
 
     def __post_init__(self) -> None:
         if self.trials < 1:
@@ -132,6 +135,8 @@ def run_campaign(out: Path, config: CampaignConfig, *, resume: bool = False,
         on_start(rows)
     done = {row.trial for row in rows}
     pending = [t for t in plan_trials(config) if t.trial not in done]
+    if config.record:
+        pending = [_recorded(out, task) for task in pending]
     started = time.monotonic()
 
     def record(task: TrialTask, result: LandingResult) -> None:
@@ -155,6 +160,16 @@ def run_campaign(out: Path, config: CampaignConfig, *, resume: bool = False,
         wall_s = wall_before + time.monotonic() - started
         _write_meta(out, settings, wall_s)
     return build_report(out, wall_s)
+
+
+def _recorded(out: Path, task: TrialTask) -> TrialTask:
+    """The task recording into its folder; what an interrupted run left there goes (the trial
+    is flown again)."""
+    folder = out / RECORDINGS_DIR / f"trial_{task.trial:04d}"
+    if folder.exists():
+        shutil.rmtree(folder)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    return replace(task, rig=replace(task.rig, record=str(folder), record_frames=False))
 
 
 def _write_meta(out: Path, settings: dict, wall_s: float) -> None:

@@ -57,6 +57,11 @@ class FlightController(ABC):
     def local_port(self) -> int | None:
         """The local UDP port of a udpin:// or udpout:// link, None for TCP and serial."""
 
+    def record_mavlink(self, sink: Callable[[bytes], None] | None) -> bool:
+        """Show every MAVLink packet sent and received to ``sink`` (None: stop); False when
+        this backend cannot (MAVSDK's server owns its link)."""
+        return False
+
     @abstractmethod
     def connect(self, timeout_s: float = 10.0) -> None:
         """Wait for an autopilot's HEARTBEAT, detect its flavour, request telemetry streams."""

@@ -88,6 +88,20 @@ def _require_finite(positive: bool = False, **values: float) -> None:
                              f"got {value!r}")
 
 
+class _Outbound:
+    """What the codec writes packets to: the transport, with each packet shown to ``record``
+    first when a recording is on (the codec writes one whole packet per call)."""
+
+    def __init__(self, transport: Transport) -> None:
+        self._transport = transport
+        self.record: Callable[[bytes], None] | None = None
+
+    def write(self, packet: bytes) -> None:
+        if self.record is not None:
+            self.record(bytes(packet))
+        self._transport.write(packet)
+
+
 class PymavlinkFlightController(FlightController):
     """PX4 or ArduCopter over one MAVLink 2 link (see docs/flight_controller.md for options)."""
 
@@ -134,7 +148,8 @@ class PymavlinkFlightController(FlightController):
             _require_finite(True, **{f"stream_rates_hz[{message}]": hz})
         self._transport = transport
         self._name = name
-        self._mav = mavlink.MAVLink(transport, source_system, source_component)
+        self._outbound = _Outbound(transport)
+        self._mav = mavlink.MAVLink(self._outbound, source_system, source_component)
         self._mav.robust_parsing = True  # corrupt bytes become BAD_DATA, never an exception
         if signing_key is not None:
             setup_signing(self._mav, signing_key, signing_link_id)
@@ -194,11 +209,18 @@ class PymavlinkFlightController(FlightController):
             raise NotConnectedError(f"the link to {self._name} is closed")
         chunks = self._transport.read()
         now = self.clock.now()
+        record = self._outbound.record
         for chunk in chunks:
             for msg in self._parser_for_chunk().parse_buffer(chunk) or ():
+                if record is not None and msg.get_type() != "BAD_DATA":
+                    record(msg.get_msgbuf())
                 self._handle(msg, now)
         self._bias.update(self.telemetry)
         self._send_due(self.clock.now())
+
+    def record_mavlink(self, sink: Callable[[bytes], None] | None) -> bool:
+        self._outbound.record = sink
+        return True
 
     def _parser_for_chunk(self) -> mavlink.MAVLink:
         """A datagram holds whole packets: parse each afresh, so a corrupt one cannot leave the
