@@ -14,6 +14,7 @@ import importlib
 import logging
 import os
 import re
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -76,6 +77,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     level = (logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)]
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         return int(args.handler(args))
     except KeyboardInterrupt:
@@ -89,6 +91,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (HilLandingError, ValueError, OSError) as exc:
         print(f"hil-landing {args.command}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    """SIGTERM (a service manager, `kill`) ends a run as Ctrl-C does: the trial aborts (hold,
+    land), the recording and the campaign's rows are kept."""
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

@@ -159,3 +159,25 @@ def test_a_raw_capture_still_needs_from(tmp_path: Path, capsys) -> None:
     path.write_bytes(b"T111")
     assert main(["decode", str(path)]) == 2
     assert "--from" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_sigterm_ends_a_landing_as_ctrl_c_does_and_keeps_the_recording(tmp_path: Path) -> None:
+    import signal
+
+    folder = tmp_path / "rec"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "companion.cli", "land", "--record", str(folder),
+         "--record-no-images", "--progress-lines"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in process.stderr:
+            if line.startswith("t=  1"):  # flying on the DUT's setpoints
+                process.send_signal(signal.SIGTERM)
+                break
+        _, err = process.communicate(timeout=120)
+    finally:
+        process.kill()
+    assert process.returncode == 130 and "interrupted" in err
+    result = json.loads((folder / "result.json").read_text())
+    assert result["outcome"] == "failure" and result["ended_on_ground"]
