@@ -19,6 +19,7 @@ from companion.launch.process import LaunchPlan
 PX4_API_PORT = 14540        # PX4's offboard/API link sends to 14540 + instance
 ARDUPILOT_TCP_PORT = 5760   # ArduPilot SITL's SERIAL0: 5760 + 10 * instance
 PX4_SIH_AIRFRAME = "10040"  # ROMFS airframe 10040_sihsim_quadx
+PX4_SAVED_STATE = ("parameters.bson", "parameters_backup.bson", "dataman")  # per instance
 # ArduPilot's SITL home: any fixed place works, the pad sits at the EKF origin (docs).
 ARDUPILOT_HOME = "47.397742,8.545594,488,0"
 
@@ -45,6 +46,10 @@ def px4_plan(checkout: str | Path, instance: int = 0, speed_factor: float = 1.0)
         raise LaunchError(f"no PX4 SITL build at {binary}: run `make px4_sitl_default` in the "
                           f"PX4-Autopilot checkout first")
     workdir = build / "rootfs" / str(instance)
+    # PX4 saves its parameters in the instance's folder, the accelerometer offsets its
+    # in-flight calibration learnt among them (CAL_ACC0_XOFF ..., SENS_IMU_AUTOCAL): every
+    # trial would start from what the one before left (0.07 m/s^2 after a few hundred here).
+    # Each boot starts from the airframe's defaults instead, as ArduPilot's --wipe does.
     return LaunchPlan(
         name=f"PX4 SITL (SIH) instance {instance}",
         command=(str(binary), "-d", "-i", str(instance), "-w", str(workdir),
@@ -52,7 +57,8 @@ def px4_plan(checkout: str | Path, instance: int = 0, speed_factor: float = 1.0)
         fc_url=f"udpin://127.0.0.1:{PX4_API_PORT + instance}",
         env={"PX4_SYS_AUTOSTART": PX4_SIH_AIRFRAME, "PX4_SIM_MODEL": "sihsim_quadx",
              "PX4_SIM_SPEED_FACTOR": f"{speed_factor:g}", "HEADLESS": "1"},
-        cwd=str(workdir))
+        cwd=str(workdir),
+        stale=tuple(str(workdir / name) for name in PX4_SAVED_STATE))
 
 
 def ardupilot_param_text() -> str:

@@ -42,7 +42,9 @@ class LaunchPlan:
     """What to run and where the companion finds it.
 
     ``env`` is added to this process's environment; ``files`` (path -> text) are written before
-    each start (ArduPilot's parameter file); ``cwd`` is created when missing.
+    each start (ArduPilot's parameter file); ``stale`` files are removed before each start
+    (what an earlier run saved and must not carry over: PX4's parameters); ``cwd`` is created
+    when missing.
     """
 
     name: str
@@ -51,6 +53,7 @@ class LaunchPlan:
     env: Mapping[str, str] = field(default_factory=dict)
     cwd: str | None = None
     files: Mapping[str, str] = field(default_factory=dict)
+    stale: tuple[str, ...] = ()
 
 
 def _die_with_parent() -> None:
@@ -101,6 +104,8 @@ class Launcher:
         plan = self.plan
         if plan.cwd:
             Path(plan.cwd).mkdir(parents=True, exist_ok=True)
+        for path in plan.stale:
+            Path(path).unlink(missing_ok=True)
         for path, text in plan.files.items():
             Path(path).parent.mkdir(parents=True, exist_ok=True)
             Path(path).write_text(text)

@@ -143,6 +143,23 @@ def test_a_px4_stand_in_comes_up_on_the_instances_port(tmp_path: Path) -> None:
         assert sitl.stop() == 0
 
 
+def test_each_px4_boot_starts_from_the_airframes_defaults_not_the_last_runs_parameters(
+        tmp_path: Path) -> None:
+    """PX4 saves learnt accelerometer offsets among its parameters when it disarms: left in
+    place, every trial would start from what the trial before it learnt."""
+    checkout = _px4_checkout(tmp_path)
+    (checkout / "build" / "px4_sitl_default" / "etc").mkdir()
+    _make_executable(checkout / "build" / "px4_sitl_default" / "bin" / "px4", _FAKE_PX4)
+    workdir = checkout / "build" / "px4_sitl_default" / "rootfs" / "38"
+    workdir.mkdir(parents=True)
+    for name in ("parameters.bson", "parameters_backup.bson", "dataman"):
+        (workdir / name).write_bytes(b"CAL_ACC0_XOFF -0.07")
+    (workdir / "log").mkdir()  # its flight logs stay
+    with Launcher(px4_plan(checkout, instance=38), boot_timeout_s=30) as sitl:
+        assert sorted(p.name for p in workdir.iterdir()) == ["log"]
+        assert sitl.stop() == 0
+
+
 def test_an_arducopter_stand_in_comes_up_on_the_instances_port(tmp_path: Path) -> None:
     binary = _arducopter(tmp_path, with_defaults=True)
     _make_executable(binary, _FAKE_ARDUCOPTER)
