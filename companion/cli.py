@@ -29,6 +29,7 @@ COMMAND_MODULES = (
     "zynq.twin_commands",
     "companion.commands",
     "companion.fidelity.commands",
+    "companion.recording.commands",
 )
 
 EXIT_BAD_INPUT = 2

@@ -52,6 +52,7 @@ from zynq.video import FrameMode, FrameSink, VideoError, VideoFrame
 
 if TYPE_CHECKING:
     from protocol.serial_link import PtyPair
+    from zynq.controller import ControllerConfig
     from zynq.firmware import Firmware
     from zynq.video import UnixFrameSender
 
@@ -486,16 +487,18 @@ def _with_sinks(sink: FrameSink, extra: Sequence[FrameSink]) -> FrameSink:
 def open_in_process_twin(mode: FrameMode = FrameMode.EVERY, pipeline: str = "fast",
                          video_sinks: Sequence[FrameSink] = (),
                          serial: Callable[[ByteLink], ByteLink] | None = None,
+                         controller: "ControllerConfig | None" = None,
                          **link_options: object) -> DutLink:
     """A DutLink to a fresh twin in this process (``mode`` EVERY for lockstep).
 
     ``video_sinks``: more outputs for the same frames (a :class:`companion.video.VideoRecorder`);
-    ``serial``: the line between them, made from the twin's own (a fault injector's).
+    ``serial``: the line between them, made from the twin's own (a fault injector's);
+    ``controller``: the twin's controller settings (default: as shipped).
     """
     from zynq.firmware import default_firmware
 
     def power_on() -> Firmware:
-        return default_firmware(mode, pipeline)
+        return default_firmware(mode, pipeline, controller)
 
     twin = InProcessTwin(power_on(), power_on)
     line = twin if serial is None else serial(twin)

@@ -257,8 +257,10 @@ def _open_recording(config: RigConfig, clock: Clock, fc: FlightController, dut: 
         return None
     from companion.recording import open_recording
 
+    meta = {"lockstep": config.is_lockstep, "fc": config.fc, "launch": config.launch,
+            "autopilot": config.autopilot, "dut": config.dut, "faults": config.faults}
     recording = stack.enter_context(open_recording(config.record, clock,
-                                                   frames=config.record_frames))
+                                                   frames=config.record_frames, meta=meta))
     if not fc.record_mavlink(recording.mavlink):
         log.warning("--record: no mavlink.tlog with --fc-backend %s (its server owns the "
                     "link); the serial line, frames and result are recorded", config.fc_backend)

@@ -29,7 +29,7 @@ import collections
 import enum
 import logging
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from protocol.decoding import PcFrameDecoder
 from protocol.encoding import encode
@@ -49,6 +49,9 @@ from protocol.messages import (
 )
 from zynq.measurement import PadDetector, PadMeasurement
 from zynq.video import FrameMode, VideoFrame
+
+if TYPE_CHECKING:
+    from zynq.controller import ControllerConfig
 
 logger = logging.getLogger(__name__)
 
@@ -209,9 +212,10 @@ class Firmware:
         self._state = FirmwareState.IDLE
 
 
-def default_firmware(mode: FrameMode = FrameMode.LATEST, pipeline: str = "fast") -> Firmware:
+def default_firmware(mode: FrameMode = FrameMode.LATEST, pipeline: str = "fast",
+                     controller: "ControllerConfig | None" = None) -> Firmware:
     """The twin as shipped: the marker detector on the ``fast`` or ``reference`` PL pipeline and
-    the landing controller with its default configuration.
+    the landing controller with its default configuration (or ``controller``).
 
     The PL's numba loops are compiled (or loaded from numba's cache) here, not on the first
     frame: a cold compile takes about 3 s, longer than a PC waits for the DUT's first answer.
@@ -226,4 +230,4 @@ def default_firmware(mode: FrameMode = FrameMode.LATEST, pipeline: str = "fast")
         raise ValueError(f"pipeline must be one of {sorted(pipelines)}, got {pipeline!r}")
     compile_kernels()
     detector = MarkerDetector(pipelines[pipeline]())
-    return Firmware(detector, LandingController(ControllerConfig()), mode)
+    return Firmware(detector, LandingController(controller or ControllerConfig()), mode)

@@ -16,7 +16,7 @@ import numpy as np
 from sitl.pose import Pose
 
 COLUMNS = ("frame", "t_s", "north_m", "east_m", "down_m", "roll_rad", "pitch_rad", "yaw_rad",
-           "altitude_sent_m", "ring_px", "square_px", "image")
+           "altitude_sent_m", "ring_px", "square_px", "image", "dut_time_s")
 _PNG_COMPRESSION = 1  # fastest; the files are still about a third of raw
 _QUEUE_FRAMES = 64    # the writer may lag this far before the loop waits for it
 
@@ -38,15 +38,17 @@ class FrameRecorder:
         self.frames = 0
 
     def frame(self, frame_id: int, t_s: float, pose: Pose, altitude_m: float,
-              sizes_px: tuple[int, int], image: np.ndarray | None) -> None:
+              sizes_px: tuple[int, int], image: np.ndarray | None, dut_time_s: float) -> None:
+        """``dut_time_s`` and ``altitude_m`` are kept to the last bit (repr): a replay gives the
+        DUT exactly what it was given."""
         name = ""
         if self._save_images and image is not None:
             name = f"frames/{frame_id:06d}.png"
             self._queue.put((self._images.parent / name, image))
         self._csv.writerow((frame_id, f"{t_s:.4f}", f"{pose.north_m:.4f}", f"{pose.east_m:.4f}",
                             f"{pose.down_m:.4f}", f"{pose.roll_rad:.5f}", f"{pose.pitch_rad:.5f}",
-                            f"{pose.yaw_rad:.5f}", f"{altitude_m:.3f}", sizes_px[0], sizes_px[1],
-                            name))
+                            f"{pose.yaw_rad:.5f}", repr(float(altitude_m)), sizes_px[0],
+                            sizes_px[1], name, repr(float(dut_time_s))))
         self._csv_file.flush()
         self.frames += 1
 

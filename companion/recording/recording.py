@@ -3,7 +3,8 @@
 - ``mavlink.tlog``: every MAVLink packet both ways, with its time (pymavlink backend);
 - ``serial.cap``: both directions of the DUT's line, timed (``hil-landing decode`` reads it);
 - ``frames/NNNNNN.png`` and ``frames.csv``: the frames the DUT received and what they show;
-- ``result.json``: the trial's result, as ``land`` prints it.
+- ``result.json``: the trial's result, as ``land`` prints it;
+- ``recording.json``: how it was recorded (lockstep or real time, the rig's links).
 
 Every file is flushed as it goes, so a trial that fails or is interrupted leaves a recording
 of everything up to that moment (``result.json`` is written in the session's ``finally``).
@@ -25,15 +26,19 @@ from companion.recording.tlog import TlogWriter
 from protocol.timed_capture import TimedCaptureWriter
 from sitl.pose import Pose
 
+META = "recording.json"
 TLOG = "mavlink.tlog"
 SERIAL_CAPTURE = "serial.cap"
 RESULT = "result.json"
 
 
 class Recording:
-    def __init__(self, folder: Path, clock: Clock, *, frames: bool = True) -> None:
+    def __init__(self, folder: Path, clock: Clock, *, frames: bool = True,
+                 meta: dict | None = None) -> None:
         self.folder = folder
         self._clock = clock
+        (folder / META).write_text(json.dumps({"format": 1, "frames": frames, **(meta or {})},
+                                              indent=1) + "\n")
         self._t0 = clock.now()  # every file's times count from here (tlog: Unix time then)
         self.tlog = TlogWriter(open(folder / TLOG, "wb"), time.time())
         self.serial = TimedCaptureWriter(open(folder / SERIAL_CAPTURE, "wb"))
@@ -55,7 +60,7 @@ class Recording:
         """Frame ``frame_id``, rendered at clock time ``now`` from ``pose``, and the altitude
         and sizes the PC answers its requests with."""
         if not self.closed:
-            self.frames.frame(frame_id, now - self._t0, pose, altitude_m, sizes_px, image)
+            self.frames.frame(frame_id, now - self._t0, pose, altitude_m, sizes_px, image, now)
 
     def write_result(self, result: dict) -> None:
         tmp = self.folder / (RESULT + ".tmp")
@@ -81,8 +86,8 @@ def check_record_folder(folder: str | Path) -> Path:
 
 
 @contextmanager
-def open_recording(folder: str | Path, clock: Clock, *, frames: bool = True
-                   ) -> Iterator[Recording]:
+def open_recording(folder: str | Path, clock: Clock, *, frames: bool = True,
+                   meta: dict | None = None) -> Iterator[Recording]:
     """A recording into ``folder``, which must not exist yet or be empty (a recording is
     never overwritten silently)."""
     path = check_record_folder(folder)
@@ -90,7 +95,7 @@ def open_recording(folder: str | Path, clock: Clock, *, frames: bool = True
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OSError(f"--record {folder}: cannot create it: {exc.strerror or exc}") from None
-    recording = Recording(path, clock, frames=frames)
+    recording = Recording(path, clock, frames=frames, meta=meta)
     try:
         yield recording
     finally:
