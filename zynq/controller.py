@@ -56,6 +56,8 @@ logger = logging.getLogger(__name__)
 
 ALIGN, DESCEND, LANDED = "align", "descend", "landed"
 
+# The view's half-height over its half-width (720 / 1280): the short way out of view is back.
+_VIEW_ASPECT = 0.5625
 # Beyond this |heading error| the shorter way round flips with noise: keep turning the same way.
 _HEADING_FLIP_RAD = math.radians(150.0)
 
@@ -104,6 +106,9 @@ class ControllerConfig:
     # about 0.2 m (command rate limit plus the vehicle's lag), below where the square is seen.
     land_zone_m: float = 0.25
     descent_floor_per_m: float = 1.8  # do not descend below H_L + this * (error - land window)
+    vertical_anchor_gain: float = 1.0   # 1/s: descending, the height is held to the path the
+    vertical_anchor_leash_m: float = 0.3  # commands asked for (within this), so a vertical
+    # velocity bias of the autopilot cannot carry the vehicle below H_L (PX4 SIH: 0.2 m/s)
     # Clamps.
     max_xy_m_s: float = 2.0         # horizontal speed (norm)
     max_yaw_rate_deg_s: float = 60.0
@@ -128,6 +133,7 @@ class ControllerConfig:
     lost_climb_m_s: float = 0.5
     lost_climb_ceiling_m: float = 12.0
     low_loss_below_m: float = 2.5   # lost below this camera height: climb at once, steer back
+    lost_low_integral_s: float = 2.0  # ... and let the integral fade with this time constant
     lost_land_margin_m: float = 0.4  # lost this little above H_L, within 2 land windows: ...
     lost_land_s: float = 0.3        # ... land after this long instead of climbing
     max_dt_s: float = 0.5           # a longer gap between updates counts as this (safe integration)
@@ -139,11 +145,12 @@ class ControllerConfig:
                     "land_altitude_m", "max_xy_m_s", "max_yaw_rate_deg_s", "max_accel_m_s2",
                     "align_window_m", "align_window_rad", "land_window_m", "land_window_rad",
                     "land_max_speed_m_s", "rate_filter_s", "land_window_relax_s",
-                    "land_window_relax_max", "yaw_edge_above_m",
+                    "land_window_relax_max", "yaw_edge_above_m", "lost_low_integral_s",
                     "lost_climb_ceiling_m", "low_loss_below_m", "max_dt_s")
         non_negative = ("camera_forward_m", "camera_down_m", "ki_ratio", "integral_limit_m_s",
                         "integral_zone_per_m", "integral_zone_rad", "descent_min_m_s",
                         "descent_floor_per_m", "align_window_per_m", "dwell_s", "land_dwell_s",
+                        "vertical_anchor_gain", "vertical_anchor_leash_m",
                         "land_zone_m",
                         "lost_timeout_s", "lost_climb_m_s", "lost_land_margin_m", "lost_land_s")
         for name in positive:
@@ -247,6 +254,8 @@ class LandingController:
         self._held_altitude: float | None = None  # what align holds (latched on entry)
         self._seek: tuple[float, float] | None = None  # toward a pad last seen at the edge
         self._lost_low: tuple[float, float, float] | None = None  # (K1, forward, right) then
+        self._height_path: float | None = None  # the height the descent commands led to
+        self._height_pull = 0.0                  # and the pull toward it, last sent
 
     def update(self, measurement: PadMeasurement | None, altitude_m: float | None,
                t_s: float) -> ControlCommand:
@@ -316,8 +325,24 @@ class LandingController:
             logger.info("land at %.2f m: error %.3f m, %.4f rad", estimate.altitude_m,
                         error.distance_m, error.heading_rad)
             return self._land()
-        vz = self._descent_speed(estimate.altitude_m, error, window_m)
+        vz = self._anchored(self._descent_speed(estimate.altitude_m, error, window_m),
+                            estimate.altitude_m, dt)
         return self._output((vx, vy, vz), yaw_rate, dt)
+
+    def _anchored(self, vz: float, altitude_m: float, dt: float) -> float:
+        """``vz`` plus a pull toward the height the law's commands so far led to (as sent, through
+        the rate limit, without this pull): integral action against the autopilot's vertical
+        velocity bias, which then cannot carry a holding vehicle off its height."""
+        cfg = self._config
+        if self._height_path is None:
+            path = altitude_m
+        else:
+            path = self._height_path - (self._command[2] - self._height_pull) * dt
+        path = min(max(path, altitude_m - cfg.vertical_anchor_leash_m),
+                   altitude_m + cfg.vertical_anchor_leash_m)
+        self._height_path = path
+        self._height_pull = cfg.vertical_anchor_gain * (altitude_m - path)
+        return vz + self._height_pull
 
     # -- the laws ---------------------------------------------------------------------------
 
@@ -337,12 +362,17 @@ class LandingController:
     def _descent_speed(self, altitude_m: float, error: PadError, window_m: float) -> float:
         """Down speed: K2 * (h - floor) + v_min, clamped, scaled down as errors leave the window.
 
-        The floor is H_L, raised while the pad is off-centre: an offset e needs about
-        ``descent_floor_per_m * e`` more height to keep the whole pad in the shrinking view.
+        The floor is H_L, raised while the pad is off-centre toward where the view is short: a
+        pad e behind the centre of mass (the camera looks down 0.5 m ahead of it, and the view's
+        half-height is 0.56 of its half-width) needs about ``descent_floor_per_m * e`` more
+        height to stay in view; one e to the side about 0.56 of that. (A floor raised by the
+        whole distance made PX4 SIH's sideways swing at H_L bob it up and down by 0.5 m, and
+        each climb and descent upset its velocity estimate further.)
         """
         cfg = self._config
+        short_side = max(-error.forward_m, _VIEW_ASPECT * abs(error.right_m))
         floor = cfg.land_altitude_m + cfg.descent_floor_per_m * max(
-            0.0, error.distance_m - cfg.land_window_m)
+            0.0, short_side - cfg.land_window_m)
         above = altitude_m - floor
         if above <= 0.0:
             # At the floor: hold it (climb back gently if the descent overshot, since just
@@ -412,6 +442,7 @@ class LandingController:
                         f"{last.distance_m:.3f} m {last.heading_rad:+.3f} rad")
         self._error = None
         self._error_rate = (0.0, 0.0)
+        self._height_path, self._height_pull = None, 0.0
         # Lost just above H_L while nearly centred: the view is at its smallest and a little tilt
         # or drift hides the pad; landing now beats climbing away and aligning again.
         if (self._lost_centred and estimate is not None
@@ -447,6 +478,10 @@ class LandingController:
             # seen, with the vehicle covering the distance as commanded (decays as exp(-K1 t)).
             k1, forward, right = self._lost_low
             decay = k1 * math.exp(-k1 * (t_s - self._lost_since))
+            # The integral fades: near H_L it swings with the hover's oscillation, and kept
+            # whole through a blind climb it carried a PX4 SIH vehicle 2.7 m away in 13 s.
+            fade = math.exp(-dt / cfg.lost_low_integral_s)
+            self._integral = (self._integral[0] * fade, self._integral[1] * fade)
             horizontal = (self._integral[0] + decay * forward, self._integral[1] + decay * right)
         return self._output((*horizontal, vz), 0.0, dt)
 

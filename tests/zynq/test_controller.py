@@ -11,8 +11,8 @@ from zynq.controller import ControlCommand, ControllerConfig, LandingController,
 from zynq.measurement import PadMeasurement
 
 DT = 0.05
-# No rate limit, no integral: the P laws as they are.
-RAW = ControllerConfig(max_accel_m_s2=1e9, ki_ratio=0.0)
+# No rate limit, no integrals: the P laws as they are.
+RAW = ControllerConfig(max_accel_m_s2=1e9, ki_ratio=0.0, vertical_anchor_gain=0.0)
 HL = RAW.land_altitude_m
 ZONE_TOP = HL + RAW.land_zone_m           # `land` is allowed from here down
 ABOVE, BELOW = ZONE_TOP + 0.05, HL - 0.05
@@ -331,6 +331,27 @@ def test_pad_lost_holds_then_abandons_descent_and_climbs_to_the_ceiling():
     assert abs(cmd.vz_m_s) < 0.05
 
 
+@pytest.mark.parametrize("bias_m_s", [0.2, -0.2])
+def test_a_vertical_velocity_bias_does_not_carry_the_vehicle_off_its_floor(bias_m_s):
+    """PX4 SIH's vertical velocity estimate is off by 0.2 m/s for seconds: a vehicle told to
+    hold its floor sank (or rose) by bias / K2 = 0.4 m, and below H_L the pad's centre leaves
+    the view. The anchor to the commanded height path holds it within a few centimetres."""
+    def settle(cfg: ControllerConfig) -> float:
+        ctrl, t = descending(cfg, altitude=1.5)
+        h, v = 1.5, 0.0
+        for i in range(int(30 / DT)):                  # the pad 0.15 m behind: no land
+            cmd = ctrl.update(centred(h, cfg, dy_px=0.15 * cfg.focal_px / h), h, t + i * DT)
+            v += (cmd.vz_m_s + bias_m_s - v) * DT / 0.3  # the autopilot's lag, and its bias
+            h -= v * DT
+        assert ctrl.stage == "descend"
+        return h
+
+    floor = HL + RAW.descent_floor_per_m * (0.15 - RAW.land_window_m)
+    anchored = settle(dataclasses.replace(RAW, vertical_anchor_gain=ControllerConfig().vertical_anchor_gain))
+    assert anchored == pytest.approx(floor, abs=0.03)
+    assert abs(settle(RAW) - floor) > 0.1             # without it: far off (bias / K2 below)
+
+
 def test_align_holds_its_altitude_with_the_rangefinder():
     """The autopilot's own altitude hold under v_z = 0 is not enough: PX4 SIH's vertical
     velocity estimate is off by 0.2 m/s, so the DUT holds the altitude it started aligning at."""
@@ -417,16 +438,23 @@ def test_pad_lost_off_centre_or_high_up_does_not_land(case):
 
 
 def test_descent_floor_rises_with_the_offset_so_the_pad_stays_in_view():
+    """The camera looks down 0.5 m ahead of the centre of mass and the view is short (16:9) fore
+    and aft: a pad behind needs the most height to stay in view, one to the side 0.56 of it,
+    one ahead none."""
     h = HL + 0.25
-    ctrl, t = descending()
-    _, t = descend_to(ctrl, t, 6.0, h)
-    off_px = 0.25 * RAW.focal_px / h        # 0.25 m off: floor HL + 1.8 * 0.2 = HL + 0.36 > h
-    cmd, _ = run(ctrl, centred(h, x_px=off_px), h, 0.5, t)
-    assert cmd.vz_m_s < 0 and cmd.vy_m_s > 0   # climbs back a little while it corrects
-    ctrl, t = descending()
-    _, t = descend_to(ctrl, t, 6.0, h)
-    cmd, _ = run(ctrl, centred(h), h, 0.5, t)
-    assert cmd.vz_m_s > 0                      # centred: on down to H_L
+
+    def down_speed(**off) -> float:
+        ctrl, t = descending()
+        _, t = descend_to(ctrl, t, 6.0, h)
+        cmd, _ = run(ctrl, centred(h, **off), h, 0.5, t)
+        return cmd.vz_m_s
+
+    px = 0.25 * RAW.focal_px / h
+    assert down_speed(dy_px=px) < 0      # 0.25 m behind: floor HL + 1.8 * 0.2 = HL + 0.36 > h
+    assert down_speed(x_px=px) > 0       # to the side: floor HL + 1.8 * 0.09 = HL + 0.16 < h
+    assert down_speed(x_px=2 * px) < 0   # 0.5 m to the side: HL + 1.8 * 0.23 > h
+    assert down_speed(dy_px=-px) > 0     # ahead: on down (slower, as any error slows it)
+    assert down_speed() > down_speed(dy_px=-px)
 
 
 def test_pad_lost_keeps_the_drift_compensation_the_integral_learnt():
