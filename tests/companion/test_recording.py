@@ -21,7 +21,7 @@ from companion.rig import RigConfig
 from companion.session import fly_trial
 from protocol.timed_capture import decode_timed_capture
 
-START = StartPose(1.0, -0.8, 5.0, 30.0)
+START = StartPose(1.0, -0.8, 3.5, 30.0)
 COMPANION_SYSTEM = 245
 
 
@@ -97,6 +97,8 @@ def test_an_interrupted_landing_leaves_a_complete_recording(tmp_path: Path) -> N
     assert kinds["COMMAND_LONG"] > 0  # the abort's commands (hold, land) are in it
     assert any(r["type"] == "velocity" for r in _serial(folder / "serial.cap", "dut"))
     assert not (folder / "frames").exists()  # frames.csv only, as asked
+    meta = json.loads((folder / "recording.json").read_text())
+    assert meta["frames"] is False and meta["lockstep"] is True
     assert len((folder / "frames.csv").read_text().splitlines()) > 40
 
 
@@ -111,7 +113,7 @@ def test_a_recording_never_overwrites_a_folder(tmp_path: Path, capsys) -> None:
 @pytest.mark.slow
 def test_campaign_record_keeps_one_recording_per_trial(tmp_path: Path) -> None:
     out = tmp_path / "campaign"
-    run_campaign(out, CampaignConfig(trials=2, workers=1, record=True))
+    run_campaign(out, CampaignConfig(trials=2, workers=2, record=True))
     for trial in (0, 1):
         folder = out / "recordings" / f"trial_{trial:04d}"
         assert json.loads((folder / "result.json").read_text())["outcome"] == "success"

@@ -78,10 +78,11 @@ def test_only_lockstep_recordings_with_frames_replay(recording: Path, tmp_path: 
         load_recording(tmp_path)
 
 
-def test_a_recording_without_images_says_so(tmp_path: Path, capsys) -> None:
-    folder = tmp_path / "rec"
-    fly_trial(RigConfig(record=str(folder), record_frames=False),
-              StartPose(0.5, 0.5, 3.0, 0.0), seed=1)
+def test_a_recording_without_images_says_so(recording: Path, tmp_path: Path, capsys) -> None:
+    folder = tmp_path / "no-images"
+    shutil.copytree(recording, folder, ignore=shutil.ignore_patterns("frames"))
+    meta = json.loads((folder / "recording.json").read_text())
+    (folder / "recording.json").write_text(json.dumps({**meta, "frames": False}))
     assert main(["replay", str(folder)]) == 2
     assert "no frame images" in capsys.readouterr().err
 
