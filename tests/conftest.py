@@ -5,12 +5,19 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import textwrap
 from collections.abc import Callable, Iterator
 
 import pytest
+
+# Several tests stop the processes they start with SIGINT (a Ctrl-C), and children inherit an
+# ignored SIGINT: pytest started as a background job (`nohup ... &`) has it ignored. A handler
+# of our own is reset to the default in a child, so they stop as they would from a terminal.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture
