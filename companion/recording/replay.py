@@ -16,7 +16,7 @@ from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, BinaryIO
 
 import numpy as np
 
@@ -106,26 +106,27 @@ def load_recording(folder: str | Path) -> tuple[list[RecordedFrame], list[Reply]
                                 (int(row["ring_px"]), int(row["square_px"])),
                                 path / row["image"]) for row in csv.DictReader(handle)]
     with (path / SERIAL_CAPTURE).open("rb") as stream:
-        replies = list(_replies(read_timed_capture(stream)))
+        replies = [reply for _, reply in recorded_replies(stream)]
     return frames, replies
 
 
-def _replies(chunks: Iterator) -> Iterator[Reply]:
+def recorded_replies(stream: BinaryIO) -> Iterator[tuple[float, Reply]]:
+    """The DUT's replies in a timed capture, in order, with the time each was complete."""
     from protocol.decoding import DutLineDecoder
 
     decoder, velocity = DutLineDecoder(), None
-    for chunk in chunks:
+    for chunk in read_timed_capture(stream):
         if chunk.sender != "dut":
             continue
         for message in decoder.feed(chunk.data):
             if isinstance(message, VelocitySetpoint):
                 velocity = message
             elif isinstance(message, YawRateSetpoint) and velocity is not None:
-                yield Reply(False, velocity.vx_m_s, velocity.vy_m_s, velocity.vz_m_s,
-                            message.yaw_rate_deg_s)
+                yield chunk.t_s, Reply(False, velocity.vx_m_s, velocity.vy_m_s, velocity.vz_m_s,
+                                       message.yaw_rate_deg_s)
                 velocity = None
             elif isinstance(message, Land):
-                yield Reply(True)
+                yield chunk.t_s, Reply(True)
 
 
 def replay(frames: list[RecordedFrame], recorded: list[Reply],

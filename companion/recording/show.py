@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from companion.recording.recording import SERIAL_CAPTURE
-from protocol.timed_capture import decode_timed_capture
+from companion.recording.replay import recorded_replies
 
 
 def _frames(folder: Path) -> dict[str, np.ndarray]:
@@ -29,18 +29,10 @@ def _frames(folder: Path) -> dict[str, np.ndarray]:
 
 def _setpoints(folder: Path) -> tuple[np.ndarray, float | None]:
     """(t, vx, vy, vz, yaw rate) rows of the DUT's replies, and when it said `l:`."""
-    rows, land_s = [], None
     with (folder / SERIAL_CAPTURE).open("rb") as stream:
-        pending = None
-        for record in decode_timed_capture(stream, "dut"):
-            if record["type"] == "velocity":
-                pending = record
-            elif record["type"] == "yaw_rate" and pending is not None:
-                rows.append((record["t_s"], pending["vx"], pending["vy"], pending["vz"],
-                             record["value"]))
-                pending = None
-            elif record["type"] == "land" and land_s is None:
-                land_s = record["t_s"]
+        replies = list(recorded_replies(stream))
+    rows = [(t, r.vx_m_s, r.vy_m_s, r.vz_m_s, r.yaw_rate_deg_s) for t, r in replies if not r.land]
+    land_s = next((t for t, r in replies if r.land), None)
     return np.array(rows, dtype=float).reshape(-1, 5), land_s
 
 
