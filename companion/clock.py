@@ -56,6 +56,15 @@ class LockstepClock(Clock):
         self._tick = tick_s
         self._t = 0.0
         self._ticks = 0
+        self._pace: float | None = None
+        self._paced_from = (0.0, 0.0)  # (simulated, wall) time when pacing began
+
+    def pace(self, factor: float) -> None:
+        """From now on, let simulated time run at most ``factor`` times the wall clock (a landing
+        someone watches: the live view). The ticks, and so the flight, stay the same."""
+        if not factor > 0:
+            raise ValueError(f"pace must be > 0, got {factor}")
+        self._pace, self._paced_from = factor, (self._t, time.monotonic())
 
     def now(self) -> float:
         return self._t
@@ -66,3 +75,8 @@ class LockstepClock(Clock):
             self._advance(self._tick)
             self._ticks += 1
             self._t = self._ticks * self._tick
+        if self._pace is not None:
+            sim0, wall0 = self._paced_from
+            ahead_s = wall0 + (self._t - sim0) / self._pace - time.monotonic()
+            if ahead_s > 0:
+                time.sleep(ahead_s)

@@ -6,6 +6,8 @@ import argparse
 import json
 import os
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
@@ -38,6 +40,10 @@ def _add_rig_arguments(parser: argparse.ArgumentParser) -> None:
                        help="simulated time, as fast as the machine allows (default with builtin)")
     clock.add_argument("--realtime", dest="lockstep", action="store_false",
                        help="wall-clock time (default with an external autopilot)")
+    rig.add_argument("--pace", type=float, default=None, metavar="N",
+                     help="lockstep, from the DUT's trigger on: at most N simulated seconds per "
+                          "wall second (default: as fast as the machine allows; 1 for "
+                          "`land --view`)")
     rig.add_argument("--drift", type=float, default=None, metavar="M_S",
                      help="estimator drift of the built-in vehicle, m/s (1 sigma; its default "
                           "is in docs/vehicle.md)")
@@ -66,6 +72,12 @@ def _add_rig_arguments(parser: argparse.ArgumentParser) -> None:
         "--faults", type=_fault_profiles, default="", metavar="PROFILE[,PROFILE...]",
         help="fault profiles to inject (`hil-landing faults` lists them), e.g. mild or "
              "frame-drops,wind")
+    parser.add_argument_group("live view", "a local web page of the landing in progress "
+                              "(docs/live_view.md)").add_argument(
+        "--view", nargs="?", const="127.0.0.1:8765", default=None, metavar="HOST:PORT",
+        help="serve the live view on HOST:PORT (default 127.0.0.1:8765, this machine only; "
+             "port 0 takes a free one): camera frame with the detector's overlay, stage, "
+             "numbers, rolling plots, the track over the pad, mode and link health")
     real = parser.add_argument_group("real hardware")
     real.add_argument("--camera", metavar="DEVICE|FILE",
                       help="frames from this camera (OpenCV source: /dev/video0, an index, a "
@@ -89,7 +101,23 @@ def _rig_config(args: argparse.Namespace):
                      drift_m_s=args.drift, estimator=args.estimator, launch=launch, launch_path=path,
                      speed_factor=args.speed_factor, camera=args.camera,
                      signing_key=args.signing_key,
-                     i_understand_this_flies=args.i_understand_this_flies, faults=args.faults)
+                     i_understand_this_flies=args.i_understand_this_flies, faults=args.faults,
+                     pace=args.pace)
+
+
+@contextmanager
+def _live_view(args: argparse.Namespace, title: str) -> Iterator[object | None]:
+    """The live view's state (the trials' sink) while its server runs, or None without --view."""
+    if args.view is None:
+        yield None
+        return
+    from companion.live import LiveServer, LiveState, parse_view_address
+
+    state = LiveState(title)
+    with LiveServer(state, *parse_view_address(args.view)) as server:
+        print(f"live view: {server.url}", file=sys.stderr, flush=True)
+        yield state
+        state.wait_until_seen(timeout_s=3.0)  # a watching page shows how it ended
 
 
 def _register_land(subparsers: argparse._SubParsersAction) -> None:
@@ -132,7 +160,10 @@ def _run_land(args: argparse.Namespace) -> int:
 
         check_record_folder(args.record)  # before anything boots or flies
         rig = replace(rig, record=args.record, record_frames=not args.record_no_images)
-    result = fly_trial(rig, start, seed=args.seed, progress=progress)
+    if args.view is not None and rig.is_lockstep and rig.pace is None:
+        rig = replace(rig, pace=1.0)  # watchable: the landing at its own speed
+    with _live_view(args, "landing") as view:
+        result = fly_trial(rig, start, seed=args.seed, progress=progress, view=view)
     if progress is _print_live:
         print(file=sys.stderr)
     print(json.dumps(result.to_json_dict()))
@@ -185,8 +216,9 @@ def _run_campaign(args: argparse.Namespace) -> int:
         trials=defaults["trials"] if args.trials is None else args.trials,
         seed=defaults["seed"] if args.seed is None else args.seed,
         workers=args.workers, rig=_rig_config(args), record=args.record)
-    with _ProgressBars(config.trials) as bars:
-        summary = run_campaign(args.out, config, resume=args.resume, **bars.callbacks("landings"))
+    with _live_view(args, "campaign") as view, _ProgressBars(config.trials) as bars:
+        summary = run_campaign(args.out, config, resume=args.resume, view=view,
+                               **bars.callbacks("landings"))
     print(json.dumps(summary))
     print(f"report: {args.out / 'report.md'}", file=sys.stderr)
     return 0

@@ -79,6 +79,8 @@ class RigConfig:
     faults: str = ""              # fault profiles, comma-separated (companion/faults)
     record: str | None = None     # a folder to record the trial into (companion/recording)
     record_frames: bool = True    # ... with the frames as PNG files (frames.csv regardless)
+    pace: float | None = None     # lockstep, from the DUT's trigger on: at most this many
+    # simulated seconds per wall second (the live view's landing at its own speed)
 
     def __post_init__(self) -> None:
         if self.autopilot not in ("px4", "ardupilot"):
@@ -126,6 +128,10 @@ class RigConfig:
             if name == "dut-reset" and self.dut != TWIN:
                 raise ValueError("fault 'dut-reset' power-cycles the in-process twin (--dut "
                                  "twin); a board is reset by hand (docs/faults.md)")
+        if self.pace is not None and not (self.is_lockstep and 0.05 <= self.pace <= 100.0):
+            raise ValueError("--pace sets the lockstep clock's speed, within 0.05..100 (real "
+                             "time runs at the wall clock's own)" if self.is_lockstep else
+                             "--pace paces the lockstep clock; real time runs at the wall clock's own")
         if not 1.0 <= self.frame_rate_hz <= 120.0:
             raise ValueError(f"frame rate must be within 1..120 Hz, got {self.frame_rate_hz}")
 

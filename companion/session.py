@@ -16,9 +16,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from companion.campaign.starts import StartPose
+from companion.clock import LockstepClock
 from companion.dut_link import DutLinkError, DutReply, DutTimeoutError
 from companion.faults import parse_faults
 from companion.fc import FlightControllerError, LandedState, Telemetry
+from companion.live import LiveFeed, LiveSample, PadView, ViewSink
 from companion.result import (CRASH, FAILURE, GEOFENCE, LINK_LOST, PAD_LOST, SUCCESS, TIMEOUT,
                               LandingResult, TrajectorySample)
 from companion.rig import Rig, RigConfig, RigStartError, open_rig
@@ -32,6 +34,8 @@ log = logging.getLogger(__name__)
 
 Progress = Callable[[str], None]
 DISTANCE_FRESH_S = 0.5  # a DISTANCE_SENSOR older than this: the autopilot stopped publishing it
+ALIGN, DESCEND, LAND = "align", "descend", "land"  # the DUT's stages (zynq/controller.py)
+DESCENDING_M_S = 0.1  # a setpoint down faster than this: the DUT is in its descent stage
 WARM_HEIGHTS_M = (8.0, 6.0, 4.5, 3.2, 2.4, 1.8, 1.4, 1.1, 0.9, 0.7)  # of the world warm-up
 
 
@@ -72,9 +76,11 @@ def dut_altitude_m(telemetry: Telemetry | None, pose: Pose, rangefinder: Rangefi
 
 def fly_trial(rig_config: RigConfig, start: StartPose, *, seed: int = 0,
               session: SessionConfig | None = None, progress: Progress | None = None,
-              on_rig: Callable[[Rig], None] | None = None) -> LandingResult:
+              on_rig: Callable[[Rig], None] | None = None, view: ViewSink | None = None,
+              label: str = "landing") -> LandingResult:
     """Open a rig, fly one trial, close the rig. ``on_rig`` sees the rig before the flight
-    (tests use it to inject faults)."""
+    (tests use it to inject faults); ``view`` gets the live view's messages (companion/live),
+    as the trial called ``label``."""
     if "companion-crash" in parse_faults(rig_config.faults):
         from companion.faults.crash import fly_with_companion_crash
 
@@ -83,22 +89,45 @@ def fly_trial(rig_config: RigConfig, start: StartPose, *, seed: int = 0,
     with open_rig(rig_config, seed) as rig:
         if on_rig:
             on_rig(rig)
-        result = LandingSession(rig, session or SessionConfig(), progress).fly(start)
+        feed = None if view is None else LiveFeed(view, label, _pad_view(rig))
+        result = None
+        try:
+            result = LandingSession(rig, session or SessionConfig(), progress, feed).fly(start)
+        finally:
+            if feed is not None:
+                feed.close("interrupted" if result is None else
+                           result.outcome + (f" ({result.reason})" if result.reason else ""))
         result.wall_s = time.monotonic() - wall0
         if rig.recording is not None:  # again, now with the wall time
             rig.recording.write_result(result.to_json_dict())
     return result
 
 
+def _pad_view(rig: Rig) -> PadView:
+    params = rig.camera.world.params
+    return PadView(params.pad_north_m, params.pad_east_m, params.pad_yaw_rad,
+                   params.marker.ring_outer_radius_m, params.marker.sheet_side_m)
+
+
 class LandingSession:
-    def __init__(self, rig: Rig, config: SessionConfig, progress: Progress | None = None) -> None:
+    def __init__(self, rig: Rig, config: SessionConfig, progress: Progress | None = None,
+                 view: LiveFeed | None = None) -> None:
         self.rig = rig
         self.config = config
         self._progress = progress or (lambda status: None)
+        self._view = view
         self._altitude_m = 0.0   # last valid range reading, what `a:` is answered with
         self._dut_silent = False  # the last exchange timed out: do not wait long again
         self._result = LandingResult(outcome=FAILURE)
         self._t0 = 0.0
+        self._trigger_s = 0.0
+        self._stage = ALIGN  # the DUT's, as its setpoints show it (for the live view)
+
+    def _phase(self, text: str) -> None:
+        """A step of the trial, for the progress line and the live view."""
+        self._progress(text)
+        if self._view is not None:
+            self._view.phase(text)
 
     def fly(self, start: StartPose) -> LandingResult:
         rig, result = self.rig, self._result
@@ -142,7 +171,7 @@ class LandingSession:
     def _take_off_to(self, start: StartPose) -> None:
         fc = self.rig.fc
         link = self.rig.launcher.fc_url if self.rig.launcher else self.rig.config.fc
-        self._progress(f"connecting to the vehicle ({link})")
+        self._phase(f"connecting to the vehicle ({link})")
         try:
             fc.connect()
             fc.wait_ready()
@@ -150,13 +179,13 @@ class LandingSession:
                 use_ground_truth=self.rig.capture is None)
             if not self.rig.config.is_lockstep and self.rig.capture is None:
                 self._warm_world(start)
-            self._progress("arming")
+            self._phase("arming")
             fc.arm()
         except FlightControllerError as exc:
             raise RigStartError(f"the vehicle on {link} cannot start a trial: {exc}") from exc
-        self._progress("taking off")
+        self._phase("taking off")
         fc.takeoff(start.altitude_m)
-        self._progress(f"flying to the start {start}")
+        self._phase(f"flying to the start {start}")
         fc.fly_to(start.north_m, start.east_m, start.altitude_m, math.radians(start.yaw_deg))
         fc.start_offboard()
         self._stream_zero(self.config.hover_before_trigger_s)
@@ -174,9 +203,13 @@ class LandingSession:
             self.rig.fc.poll()  # keep the link's heartbeat going meanwhile
 
     def _trigger(self) -> float:
-        self._progress("triggering the DUT (T111)")
+        self._phase("triggering the DUT (T111)")
         self.rig.dut.start()
-        return self.rig.clock.now()
+        if self.rig.config.pace is not None and isinstance(self.rig.clock, LockstepClock):
+            self.rig.clock.pace(self.rig.config.pace)  # the take-off went at full speed
+        self._trigger_s = self.rig.clock.now()
+        self._phase("landing: the DUT flies")
+        return self._trigger_s
 
     def _control_loop(self, trigger_s: float) -> str | None:
         """Run until the DUT hands over (returns None) or the trial must stop (the reason)."""
@@ -217,7 +250,8 @@ class LandingSession:
                 self._retrigger()
                 reply = None
             if reply is not None and reply.land:
-                self._progress("DUT: land")
+                self._stage = LAND
+                self._phase("DUT: land")
                 self._result.handover_error = self._pad_error(pose)
                 return None
             if reply is not None:
@@ -240,9 +274,26 @@ class LandingSession:
             if reply is not None and state is WatchdogState.LIVE:
                 result.setpoints += 1
                 result.setpoint_to_mavlink_ms.append((time.monotonic() - received) * 1e3)
+            if self._view is not None:
+                if reply is not None and not reply.land:
+                    self._stage = DESCEND if reply.vz_m_s > DESCENDING_M_S else ALIGN
+                self._view.sample(self._live_sample(now - trigger_s, pose, setpoint, state.value,
+                                                    watchdog.trips))
             self._progress(f"t={now - trigger_s:5.1f}s alt={pose.altitude_m:5.2f}m "
                            f"setpoints={result.setpoints} watchdog={watchdog.trips}")
             clock.sleep(period)
+
+    def _live_sample(self, t_s: float, pose: Pose, setpoint: Setpoint, watchdog: str,
+                     trips: int) -> LiveSample:
+        tel, result = self.rig.fc.telemetry, self._result
+        x, y, heading = self._pad_error(pose)
+        return LiveSample(
+            t_s, self._stage, pose.north_m, pose.east_m, pose.altitude_m, self._altitude_m,
+            x, y, math.degrees(heading), setpoint.forward_m_s, setpoint.right_m_s,
+            setpoint.down_m_s, setpoint.yaw_rate_deg_s, tel.mode, tel.armed, watchdog, trips,
+            self.rig.dut.bad_messages,
+            result.telemetry_age_ms[-1] if result.telemetry_age_ms else None,
+            result.frame_to_setpoint_ms[-1] if result.frame_to_setpoint_ms else None)
 
     def _retrigger(self) -> None:
         """The DUT has been silent past the watchdog: it may have restarted (power, a watchdog
@@ -285,6 +336,8 @@ class LandingSession:
                 self._result.telemetry_age_ms.append(age_s * 1e3)
             view = rig.faults.camera_pose(pose, now)
             frame = rig.camera.render_gray(view)
+        if self._view is not None:
+            self._view.frame(frame, altitude, rig.dut.figures_for(altitude))
         if rig.recording is not None:
             rig.recording.frame(rig.dut.next_frame_id, now, view, altitude,
                                 rig.dut.figures_for(altitude), frame)
@@ -348,7 +401,7 @@ class LandingSession:
             result.reason = CRASH
             return
         result.outcome = SUCCESS
-        self._progress(f"landed: error x={result.error_x_m:+.3f} m y={result.error_y_m:+.3f} m "
+        self._phase(f"landed: error x={result.error_x_m:+.3f} m y={result.error_y_m:+.3f} m "
                        f"theta={math.degrees(result.error_theta_rad):+.2f} deg")
 
     def _descend_to_contact(self) -> tuple[float, tuple[Pose, Pose | None] | None]:
@@ -375,6 +428,10 @@ class LandingSession:
             if pose is not None and now >= next_sample:
                 self._sample(now, pose)
                 next_sample = now + cfg.trajectory_every_s
+            if pose is not None and self._view is not None:
+                self._view.sample(self._live_sample(
+                    now - self._trigger_s, pose, Setpoint(0.0, 0.0, cfg.final_descent_m_s, 0.0),
+                    "off", 0))
             if (contact_s is None and self._result.pose_source == GROUND_TRUTH
                     and pose is not None and pose.altitude_m <= cfg.contact_altitude_m):
                 contact_s, contact = now, (pose, rig.world.estimate())
@@ -388,7 +445,7 @@ class LandingSession:
     def _abort(self) -> None:
         """Stop offboard and hold, then land: the vehicle must not fly on."""
         rig = self.rig
-        self._progress(f"aborting ({self._result.reason}): hold, then land")
+        self._phase(f"aborting ({self._result.reason}): hold, then land")
         try:
             rig.fc.hold()
             rig.clock.sleep(self.config.hold_before_land_s)

@@ -13,8 +13,10 @@ import os
 import shutil
 import time
 from collections.abc import Callable
+from contextlib import ExitStack
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,6 +26,9 @@ from companion.campaign.starts import StartPose, draw_start, trial_seed
 from companion.result import FAILURE, LandingResult
 from companion.rig import RigConfig
 from protocol.errors import HilLandingError
+
+if TYPE_CHECKING:
+    from companion.live import ViewSink
 
 log = logging.getLogger(__name__)
 
@@ -67,17 +72,33 @@ def plan_trials(config: CampaignConfig) -> list[TrialTask]:
     return tasks
 
 
-def run_trial(task: TrialTask) -> tuple[TrialTask, LandingResult]:
-    """One trial in a fresh rig; any failure of the rig is a failed trial, not a dead campaign."""
+def run_trial(task: TrialTask, view: ViewSink | None = None) -> tuple[TrialTask, LandingResult]:
+    """One trial in a fresh rig; any failure of the rig is a failed trial, not a dead campaign.
+    ``view``: where the live view's messages go."""
     from companion.session import fly_trial  # heavy imports stay in the workers
 
     started = time.monotonic()
     try:
-        result = fly_trial(task.rig, task.start, seed=task.seed)
+        result = fly_trial(task.rig, task.start, seed=task.seed, view=view,
+                           label=str(task.trial))
     except HilLandingError as exc:
         result = LandingResult(outcome=FAILURE, reason=f"error: {exc}")
     result.wall_s = time.monotonic() - started
     return task, result
+
+
+_worker_view: ViewSink | None = None  # a pool worker's live-view sink (set by its initializer)
+
+
+def _init_worker(messages: object) -> None:
+    from companion.live.relay import QueueSink
+
+    global _worker_view
+    _worker_view = QueueSink(messages)  # type: ignore[arg-type]
+
+
+def _run_trial_in_worker(task: TrialTask) -> tuple[TrialTask, LandingResult]:
+    return run_trial(task, _worker_view)
 
 
 def _stored_meta(out: Path) -> dict:
@@ -124,10 +145,12 @@ def prepare_directory(out: Path, config: CampaignConfig, resume: bool) -> float:
 
 def run_campaign(out: Path, config: CampaignConfig, *, resume: bool = False,
                  on_start: Callable[[list[TrialRow]], None] | None = None,
-                 on_trial: Callable[[TrialRow], None] | None = None) -> dict:
+                 on_trial: Callable[[TrialRow], None] | None = None,
+                 view: ViewSink | None = None) -> dict:
     """Run (or resume) the campaign into ``out``; returns the summary. ``on_start(rows)`` gets
     the rows already on disk once the folder is ready, ``on_trial(row)`` each new row once it is
-    on disk (the CLI's progress bar)."""
+    on disk (the CLI's progress bar); ``view`` the live view's messages of every trial (from
+    the workers through a queue)."""
     wall_before = prepare_directory(out, config, resume)
     settings = {"trials": config.trials, "seed": config.seed, "rig": asdict(config.rig)}
     rows = read_rows(out)
@@ -150,11 +173,19 @@ def run_campaign(out: Path, config: CampaignConfig, *, resume: bool = False,
     try:
         if config.workers == 1 or len(pending) <= 1:
             for task in pending:
-                record(*run_trial(task))
+                record(*run_trial(task, view))
         else:
             ctx = multiprocessing.get_context("spawn")  # no inherited threads or sockets
-            with ctx.Pool(min(config.workers, len(pending))) as pool:
-                for task, result in pool.imap_unordered(run_trial, pending):
+            with ExitStack() as stack:
+                pool_options = {}
+                if view is not None:
+                    from companion.live.relay import relayed
+
+                    messages = stack.enter_context(relayed(ctx, view))
+                    pool_options = {"initializer": _init_worker, "initargs": (messages,)}
+                pool = stack.enter_context(ctx.Pool(min(config.workers, len(pending)),
+                                                    **pool_options))
+                for task, result in pool.imap_unordered(_run_trial_in_worker, pending):
                     record(task, result)
     finally:
         wall_s = wall_before + time.monotonic() - started

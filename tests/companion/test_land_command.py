@@ -21,6 +21,10 @@ def _run(argv: list[str]) -> int:
     (["campaign", "--trials", "0"], "--trials"),
     (["campaign", "--workers", "x"], "--workers"),
     (["report", "/nonexistent/dir"], "trials.csv"),
+    (["land", "--view", "localhost"], "--view wants HOST:PORT"),
+    (["campaign", "--view", "host:70000"], "--view wants HOST:PORT"),
+    (["land", "--pace", "2", "--realtime"], "--pace paces the lockstep clock"),
+    (["land", "--pace", "0"], "within 0.05..100"),
 ])
 def test_bad_arguments_are_one_line_errors(argv: list[str], needle: str, capsys) -> None:
     assert _run(argv) == 2
