@@ -73,7 +73,7 @@ def _add_rig_arguments(parser: argparse.ArgumentParser) -> None:
         help="fault profiles to inject (`hil-landing faults` lists them), e.g. mild or "
              "frame-drops,wind")
     parser.add_argument_group("live view", "a local web page of the landing in progress "
-                              "(docs/live_view.md)").add_argument(
+                              "(docs/recording.md)").add_argument(
         "--view", nargs="?", const="127.0.0.1:8765", default=None, metavar="HOST:PORT",
         help="serve the live view on HOST:PORT (default 127.0.0.1:8765, this machine only; "
              "port 0 takes a free one): camera frame with the detector's overlay, stage, "

@@ -1,4 +1,4 @@
-"""The live view of a landing (``land --view``, ``campaign --view``; docs/live_view.md).
+"""The live view of a landing (``land --view``, ``campaign --view``; docs/recording.md).
 
 Three parts, one job each:
 

@@ -3,7 +3,7 @@ waiting, and publishes at most ``rate_hz`` of them from a thread of its own.
 
 The control loop pays for one frame copy per published frame (about 0.1 ms at 1280x720) and
 nothing else: the detector's overlay (the project's own detector on the frame the DUT received,
-docs/live_view.md), the scaling and the JPEG are made in the feed's thread.
+docs/recording.md), the scaling and the JPEG are made in the feed's thread.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -26,6 +27,9 @@ from companion.live.messages import (
     ViewMessage,
     ViewSink,
 )
+
+if TYPE_CHECKING:
+    from zynq.ps import MarkerDetector
 
 log = logging.getLogger(__name__)
 
@@ -63,7 +67,8 @@ class LiveFeed:
         now = time.monotonic()
         if now < self._next_frame_s:
             return
-        self._next_frame_s = now + self._period_s
+        # on a schedule, not "a period after the last": at 25 frames/s that would give 12.5
+        self._next_frame_s = max(self._next_frame_s + self._period_s, now - self._period_s)
         with self._lock:
             self._frame = (image.copy(), altitude_m, sizes_px)
         self._wake.set()
@@ -103,20 +108,22 @@ class LiveFeed:
         with self._lock:
             taken, self._frame = self._frame, None
         if taken is not None:
-            self._send(FRAME, self._jpeg(*taken))
-
-    def _jpeg(self, image: np.ndarray, altitude_m: float, sizes_px: tuple[int, int]) -> bytes:
-        from zynq.ps.overlay import draw_overlay
-
-        detection = self._detector.detect(image, *sizes_px)
-        drawn = draw_overlay(image, detection, altitude_m)
-        scale = PAGE_WIDTH_PX / drawn.shape[1]
-        if scale < 1.0:
-            drawn = cv2.resize(drawn, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
-        ok, data = cv2.imencode(".jpg", drawn, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
-        if not ok:
-            raise RuntimeError("OpenCV could not encode the frame as JPEG")
-        return data.tobytes()
+            self._send(FRAME, overlay_jpeg(self._detector, *taken))
 
     def _send(self, kind: str, payload: object) -> None:
         self._sink.publish(ViewMessage(self._trial, kind, payload))
+
+
+def overlay_jpeg(detector: "MarkerDetector", image: np.ndarray, altitude_m: float,
+                 sizes_px: tuple[int, int]) -> bytes:
+    """The page's picture of ``image``: the detector's overlay, scaled to the page, as JPEG."""
+    from zynq.ps.overlay import draw_overlay
+
+    drawn = draw_overlay(image, detector.detect(image, *sizes_px), altitude_m)
+    scale = PAGE_WIDTH_PX / drawn.shape[1]
+    if scale < 1.0:
+        drawn = cv2.resize(drawn, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    ok, data = cv2.imencode(".jpg", drawn, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+    if not ok:
+        raise RuntimeError("OpenCV could not encode the frame as JPEG")
+    return data.tobytes()
