@@ -114,7 +114,7 @@ class LiveFeed:
         self._sink.publish(ViewMessage(self._trial, kind, payload))
 
 
-def overlay_jpeg(detector: "MarkerDetector", image: np.ndarray, altitude_m: float,
+def overlay_jpeg(detector: MarkerDetector, image: np.ndarray, altitude_m: float,
                  sizes_px: tuple[int, int]) -> bytes:
     """The page's picture of ``image``: the detector's overlay, scaled to the page, as JPEG."""
     from zynq.ps.overlay import draw_overlay
