@@ -201,7 +201,7 @@ def _register_campaign(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--fault-matrix", action="store_true",
                         help="run the campaign once per fault profile (and without faults) "
                              "into --out/PROFILE and write --out/fault_matrix.md, one table of "
-                             "them (docs/faults.md)")
+                             "them (docs/faults.md); with --faults, only those profiles")
     _add_rig_arguments(parser)
     parser.set_defaults(handler=_run_campaign)
 
@@ -228,18 +228,17 @@ def _run_fault_matrix(args: argparse.Namespace) -> int:
     from companion.campaign.matrix import MATRIX_MD, NONE, run_fault_matrix
     from companion.campaign.runner import CampaignConfig, stored_settings
 
-    if args.faults:
-        raise ValueError("--fault-matrix runs every profile itself; leave out --faults")
     stored = args.out / NONE
     defaults = (stored_settings(stored) if args.resume and stored.exists()
                 else {"trials": 100, "seed": 0})
     config = CampaignConfig(
         trials=defaults["trials"] if args.trials is None else args.trials,
         seed=defaults["seed"] if args.seed is None else args.seed,
-        workers=args.workers, rig=_rig_config(args))
+        workers=args.workers, rig=replace(_rig_config(args), faults=""))
     with _ProgressBars(config.trials) as bars:
         rows = run_fault_matrix(args.out, config, resume=args.resume,
-                                on_campaign=bars.callbacks)
+                                on_campaign=bars.callbacks,
+                                profiles=[p for p in args.faults.split(",") if p])
     print(json.dumps(rows))
     print(f"fault matrix: {args.out / MATRIX_MD}", file=sys.stderr)
     return 0

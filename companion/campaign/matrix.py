@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 
@@ -25,29 +25,35 @@ MATRIX_MD = "fault_matrix.md"
 MATRIX_JSON = "fault_matrix.json"
 
 
-def matrix_profiles(config: CampaignConfig) -> list[str]:
-    """The rows: no faults, every profile the rig can take, then the combinations."""
+def matrix_profiles(config: CampaignConfig, chosen: Sequence[str] = ()) -> list[str]:
+    """The rows: no faults, then every profile the rig can take and the combinations, or only
+    the ``chosen`` profiles (each of which the rig must be able to take)."""
     names = [NONE]
-    for name in [*PROFILES, *COMBINATIONS]:
+    for name in chosen or [*PROFILES, *COMBINATIONS]:
         try:
             replace(config.rig, faults=",".join(parse_faults(name)))
         except ValueError:
+            if chosen:
+                raise
             continue  # not injectable on this rig (e.g. wind on an external autopilot)
         names.append(name)
     return names
 
 
 def run_fault_matrix(out: Path, config: CampaignConfig, *, resume: bool = False,
-                     on_campaign: Callable[[str], dict] | None = None) -> list[dict]:
-    """Run the campaign of ``config`` once per profile into ``out``/PROFILE; returns the
-    table's rows (also written to fault_matrix.md/.json). ``on_campaign(name)`` gives the
-    keyword arguments (progress callbacks) for that profile's run_campaign."""
+                     on_campaign: Callable[[str], dict] | None = None,
+                     profiles: Sequence[str] = ()) -> list[dict]:
+    """Run the campaign of ``config`` once per profile into ``out``/PROFILE (all of them, or
+    ``profiles``); returns the table's rows (also written to fault_matrix.md/.json).
+    ``on_campaign(name)`` gives the keyword arguments (progress callbacks) for that profile's
+    run_campaign."""
+    rows_to_fly = matrix_profiles(config, profiles)  # a profile the rig cannot take: now
     if not resume and out.exists() and any(out.iterdir()):
         raise CampaignError(f"{out} already exists and is not empty: pass --resume to continue "
                             "the matrix, or choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     rows = []
-    for name in matrix_profiles(config):
+    for name in rows_to_fly:
         faults = "" if name == NONE else ",".join(parse_faults(name))
         folder = out / name
         summary = run_campaign(folder, replace(config, rig=replace(config.rig, faults=faults)),

@@ -2,8 +2,9 @@
 waiting, and publishes at most ``rate_hz`` of them from a thread of its own.
 
 The control loop pays for one frame copy per published frame (about 0.1 ms at 1280x720) and
-nothing else: the detector's overlay (the project's own detector on the frame the DUT received,
-docs/recording.md), the scaling and the JPEG are made in the feed's thread.
+nothing else, and no frame is made while no page is watching. The detector's overlay (the
+project's own detector on the frame the DUT received, docs/recording.md), the scaling and the
+JPEG are made in the feed's thread.
 """
 
 from __future__ import annotations
@@ -63,9 +64,10 @@ class LiveFeed:
         self._send(PHASE, text)
 
     def frame(self, image: np.ndarray, altitude_m: float, sizes_px: tuple[int, int]) -> None:
-        """The frame the DUT receives now (copied only when the feed will publish it)."""
+        """The frame the DUT receives now (copied only when the feed will publish it: at its
+        rate, while a page is watching)."""
         now = time.monotonic()
-        if now < self._next_frame_s:
+        if now < self._next_frame_s or not self._sink.watched():
             return
         # on a schedule, not "a period after the last": at 25 frames/s that would give 12.5
         self._next_frame_s = max(self._next_frame_s + self._period_s, now - self._period_s)

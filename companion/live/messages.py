@@ -65,3 +65,7 @@ class ViewSink(Protocol):
     def publish(self, message: ViewMessage) -> None:
         """Take one message; must not block for long (the trial's feed thread calls it)."""
         ...
+
+    def watched(self) -> bool:
+        """Whether a page is looking: frames cost the detector and a JPEG, samples nothing."""
+        ...

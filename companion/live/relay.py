@@ -25,6 +25,9 @@ class QueueSink:
         except queue.Full:
             pass
 
+    def watched(self) -> bool:
+        return True  # the page is another process's to see: always make the frames
+
 
 @contextmanager
 def relayed(context: multiprocessing.context.BaseContext,

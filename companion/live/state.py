@@ -4,6 +4,7 @@ numbered list of recent samples the page asks for by number (so it never misses 
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections import deque
@@ -21,6 +22,7 @@ from companion.live.messages import (
 
 KEEP_SAMPLES = 1200  # 80 s at the feed's 15 Hz: the page's rolling plots show the last 30 s
 QUIET_S = 2.0  # a trial silent this long gives the view up to another (a campaign's workers)
+WATCHED_S = 3.0  # a page that asked within this long is watching (it polls at least each 1 s)
 
 
 class LiveState:
@@ -44,6 +46,7 @@ class LiveState:
         self._jpeg: bytes | None = None
         self._frame_seq = 0
         self.frames_published = 0
+        self._asked_s = -math.inf  # when a page last asked for anything
 
     def publish(self, message: ViewMessage) -> None:
         with self._lock:
@@ -84,7 +87,7 @@ class LiveState:
         with self._lock:
             if wait_s > 0 and self._version <= version:
                 self._lock.wait_for(lambda: self._version > version, timeout=wait_s)
-            self._served = self._version
+            self._served, self._asked_s = self._version, time.monotonic()
             self._lock.notify_all()
             samples = [s for n, s in self._samples if n > since]
             return {"title": self.title, "trial": self._trial, "generation": self._generation,
@@ -104,4 +107,9 @@ class LiveState:
     def frame(self) -> tuple[int, bytes | None]:
         """The newest frame's number and JPEG (None before the first)."""
         with self._lock:
+            self._asked_s = time.monotonic()
             return self._frame_seq, self._jpeg
+
+    def watched(self) -> bool:
+        """Whether a page has asked for anything lately (else no frame need be made)."""
+        return time.monotonic() - self._asked_s < WATCHED_S

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import threading
 from dataclasses import replace
 from pathlib import Path
 
@@ -24,12 +25,19 @@ def _comparable(rows):
     return [replace(r, wall_s=0.0) for r in rows]
 
 
-def test_interrupted_campaign_resumes_to_the_same_rows(tmp_path: Path) -> None:
-    whole = run_campaign(tmp_path / "whole", CONFIG)
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory) -> tuple[Path, dict]:
+    """CONFIG's campaign flown through without a stop: its folder and summary."""
+    out = tmp_path_factory.mktemp("campaign") / "whole"
+    return out, run_campaign(out, CONFIG)
+
+
+def test_interrupted_campaign_resumes_to_the_same_rows(tmp_path: Path, whole) -> None:
+    whole_out, whole = whole
     assert whole["trials"] == 3 and whole["success"] == 3
     for name in ("trials.csv", "summary.json", "report.md", "starts.png", "trajectories.png",
                  "errors.png", "trajectories/trial_0000.csv"):
-        assert (tmp_path / "whole" / name).exists(), name
+        assert (whole_out / name).exists(), name
 
     def stop_after_first(row) -> None:
         raise Interrupt
@@ -40,14 +48,15 @@ def test_interrupted_campaign_resumes_to_the_same_rows(tmp_path: Path) -> None:
     with pytest.raises(CampaignError, match="--resume"):
         run_campaign(tmp_path / "cut", CONFIG)            # never silently overwritten
     resumed = run_campaign(tmp_path / "cut", CONFIG, resume=True)
-    assert _comparable(read_rows(tmp_path / "cut")) == _comparable(read_rows(tmp_path / "whole"))
+    assert _comparable(read_rows(tmp_path / "cut")) == _comparable(read_rows(whole_out))
     assert resumed["error"] == whole["error"]
 
 
-def test_resume_after_a_torn_line_reflies_the_torn_trial_and_keeps_every_row(tmp_path: Path) -> None:
+def test_resume_after_a_torn_line_reflies_the_torn_trial_and_keeps_every_row(
+        tmp_path: Path, whole) -> None:
     """A campaign killed while it wrote a row leaves a torn last line; resumed, the torn trial
     is flown again and every trial ends up with one whole row (summary included)."""
-    whole = run_campaign(tmp_path / "whole", CONFIG)
+    whole_out, whole = whole
     out = tmp_path / "torn"
 
     def stop_after_second(row) -> None:
@@ -61,15 +70,38 @@ def test_resume_after_a_torn_line_reflies_the_torn_trial_and_keeps_every_row(tmp
     csv_path.write_bytes(header + first + second[:15])   # trial 1's row cut after 15 bytes
     resumed = run_campaign(out, CONFIG, resume=True)
     assert resumed["trials"] == CONFIG.trials == len(csv_path.read_text().splitlines()) - 1
-    assert _comparable(read_rows(out)) == _comparable(read_rows(tmp_path / "whole"))
+    assert _comparable(read_rows(out)) == _comparable(read_rows(whole_out))
     assert resumed["error"] == whole["error"]
 
 
-def test_results_do_not_depend_on_the_worker_count(tmp_path: Path) -> None:
-    one = CampaignConfig(trials=2, seed=12, workers=1)
-    run_campaign(tmp_path / "one", one)
-    run_campaign(tmp_path / "two", replace(one, workers=2))
-    assert _comparable(read_rows(tmp_path / "one")) == _comparable(read_rows(tmp_path / "two"))
+def test_results_do_not_depend_on_the_worker_count_nor_on_a_live_view(tmp_path: Path,
+                                                                       whole) -> None:
+    """Two workers, with the live view watching (their messages cross to this process through
+    a queue): the same rows as one worker without it, and the view saw the trials fly."""
+    from companion.live import LiveState
+
+    state = LiveState("campaign")
+    trials: set[str] = set()
+    done = threading.Event()
+
+    def watch() -> None:  # as the page does: by number, waiting for what is new
+        since, version = 0, -1
+        while not done.is_set():
+            snapshot = state.snapshot(since, version, wait_s=0.2)
+            since, version = snapshot["seq"], snapshot["version"]
+            if snapshot["samples"]:
+                trials.add(snapshot["trial"])
+
+    watcher = threading.Thread(target=watch)
+    watcher.start()
+    try:
+        run_campaign(tmp_path / "two", replace(CONFIG, workers=2), view=state)
+    finally:
+        done.set()
+        watcher.join()
+    assert _comparable(read_rows(tmp_path / "two")) == _comparable(read_rows(whole[0]))
+    assert trials and trials <= {"0", "1", "2"} and state.frames_published > 0
+    assert state.snapshot(0)["phase"] == "ended: success"
 
 
 def test_resume_from_the_cli_keeps_the_campaigns_trials_and_seed(tmp_path: Path, capsys) -> None:

@@ -4,14 +4,17 @@ records (trials.csv columns, summary totals, report sections, resume)."""
 from __future__ import annotations
 
 import csv
+import functools
 import json
 
 import pytest
 
+from companion.campaign.matrix import matrix_profiles
 from companion.campaign.runner import CampaignConfig, run_campaign
 from companion.campaign.starts import StartPose
 from companion.cli import main
 from companion.faults import PROFILES
+from companion.result import LandingResult
 from companion.rig import RigConfig
 from companion.session import fly_trial
 
@@ -29,10 +32,16 @@ EVIDENCE = {
 }
 
 
+@functools.cache
+def flown(profile: str) -> LandingResult:
+    """The trial from START under ``profile``, flown once for every test that looks at it."""
+    return fly_trial(RigConfig(faults=profile), START, seed=21)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("profile", sorted(EVIDENCE))
 def test_lands_under_each_profile_and_counts_what_it_injected(profile):
-    result = fly_trial(RigConfig(faults=profile), START, seed=21)
+    result = flown(profile)
     assert result.succeeded, result.reason
     assert abs(result.error_x_m) < 0.1 and abs(result.error_y_m) < 0.1
     assert result.faults == profile and result.fault_counts[EVIDENCE[profile]] > 0
@@ -42,7 +51,7 @@ def test_lands_under_each_profile_and_counts_what_it_injected(profile):
 
 @pytest.mark.slow
 def test_a_dut_that_restarts_mid_descent_is_triggered_again_and_lands():
-    result = fly_trial(RigConfig(faults="dut-reset"), START, seed=21)
+    result = flown("dut-reset")
     assert result.succeeded, result.reason
     assert result.fault_counts["dut_resets"] == 1 and result.dut_retriggers >= 1
     assert result.watchdog_trips >= 1            # it noticed through the watchdog
@@ -50,13 +59,13 @@ def test_a_dut_that_restarts_mid_descent_is_triggered_again_and_lands():
 
 @pytest.mark.slow
 def test_rangefinder_profile_includes_its_descent_dropout():
-    result = fly_trial(RigConfig(faults="rangefinder"), START, seed=21)
+    result = flown("rangefinder")
     assert result.succeeded and result.fault_counts["range_dropout_readings"] > 0
 
 
 @pytest.mark.slow
 def test_wind_ends_with_the_vehicle_down_and_near_the_pad():
-    result = fly_trial(RigConfig(faults="wind"), START, seed=21)
+    result = flown("wind")
     # a landing, or a safe end: never far from where it was flying
     assert result.succeeded or result.reason in ("timeout", "pad_lost"), result.reason
     last = result.trajectory[-1]
@@ -89,26 +98,39 @@ def test_faults_command_lists_every_profile_and_a_bad_name_is_one_line(capsys):
     assert len(error.splitlines()) == 1 and "'hail'" in error and "serial-noise" in error
 
 
-@pytest.mark.slow
-def test_fault_matrix_runs_every_profile_and_writes_one_table(tmp_path, capsys):
-    out = tmp_path / "matrix"
-    assert main(["campaign", "--fault-matrix", "--trials", "1", "--workers", "1",
-                 "--seed", "4", "--out", str(out)]) == 0
-    rows = json.loads((out / "fault_matrix.json").read_text())
-    # every profile the in-process rig can take (companion-crash needs its own process)
-    assert [r["profile"] for r in rows] == [
+def test_the_fault_matrix_has_a_row_for_every_profile_the_rig_can_take():
+    # every profile the in-process rig can take (companion-crash needs its own process); each
+    # of them lands safely in test_lands_under_each_profile_and_counts_what_it_injected
+    assert matrix_profiles(CampaignConfig()) == [
         "none", *(p for p in PROFILES if p != "companion-crash"), "mild"]
+    assert "companion-crash" in matrix_profiles(CampaignConfig(rig=RigConfig(launch="builtin")))
+    with pytest.raises(ValueError, match="companion-crash"):  # asked for, and impossible here
+        matrix_profiles(CampaignConfig(), ["companion-crash"])
+
+
+@pytest.mark.slow
+def test_fault_matrix_runs_the_profiles_and_writes_one_table(tmp_path, capsys):
+    out = tmp_path / "matrix"
+    assert main(["campaign", "--fault-matrix", "--faults", "serial-noise,frame-drops",
+                 "--trials", "1", "--workers", "1", "--seed", "4", "--out", str(out)]) == 0
+    rows = json.loads((out / "fault_matrix.json").read_text())
+    assert [r["profile"] for r in rows] == ["none", "serial-noise", "frame-drops"]
     assert all((out / r["profile"] / "trials.csv").exists() for r in rows)
     table = (out / "fault_matrix.md").read_text()
-    assert table.count("\n") == len(rows) + 2 and "| mild | " in table
+    assert table.count("\n") == len(rows) + 2 and "| frame-drops | " in table
     for row in rows:
         assert row["safe_ends"] == row["trials"] == 1, row     # nothing flew on
     # a second run without --resume refuses the folder; with it, nothing is flown again
-    assert main(["campaign", "--fault-matrix", "--trials", "1", "--out", str(out)]) == 2
-    assert main(["campaign", "--fault-matrix", "--resume", "--out", str(out)]) == 0
+    assert main(["campaign", "--fault-matrix", "--faults", "serial-noise,frame-drops",
+                 "--trials", "1", "--out", str(out)]) == 2
+    assert main(["campaign", "--fault-matrix", "--faults", "serial-noise,frame-drops",
+                 "--resume", "--out", str(out)]) == 0
     assert json.loads((out / "fault_matrix.json").read_text()) == rows
-    assert main(["campaign", "--fault-matrix", "--faults", "wind", "--out",
+    # a profile this rig cannot take, asked for by name: a one-line error, nothing flown
+    assert main(["campaign", "--fault-matrix", "--faults", "companion-crash", "--out",
                  str(tmp_path / "x")]) == 2
+    assert "companion-crash" in capsys.readouterr().err.strip().splitlines()[-1]
+    assert not (tmp_path / "x").exists()
 
 
 @pytest.mark.slow

@@ -1,4 +1,5 @@
-"""A landing's live messages, from a real trial in this process and from campaign workers."""
+"""A landing's live messages, from a real trial in this process (campaign workers': in
+tests/companion/campaign/test_campaign_e2e.py)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,6 @@ import threading
 
 import pytest
 
-from companion.campaign.runner import CampaignConfig, run_campaign
 from companion.campaign.starts import StartPose
 from companion.live import LiveState
 from companion.rig import RigConfig
@@ -30,7 +30,7 @@ def test_a_landing_shows_the_duts_stages_in_order_and_its_frames():
     watcher = threading.Thread(target=watch)
     watcher.start()
     try:
-        result = fly_trial(RigConfig(pace=4.0), StartPose(1.0, 1.0, 4.0, 30.0), view=state)
+        result = fly_trial(RigConfig(pace=8.0), StartPose(1.0, 1.0, 4.0, 30.0), view=state)
     finally:
         done.set()
         watcher.join()
@@ -43,30 +43,3 @@ def test_a_landing_shows_the_duts_stages_in_order_and_its_frames():
     assert min(s["altitude_m"] for s in seen) < 0.2  # followed down to the ground
     times = [s["t_s"] for s in seen]
     assert times == sorted(times)
-
-
-def test_a_campaign_shows_the_trials_its_workers_fly(tmp_path):
-    state = LiveState("campaign")
-    trials: set[str] = set()
-    done = threading.Event()
-
-    def watch() -> None:
-        since, version = 0, -1
-        while not done.is_set():
-            snapshot = state.snapshot(since, version, wait_s=0.2)
-            since, version = snapshot["seq"], snapshot["version"]
-            if snapshot["samples"]:
-                trials.add(snapshot["trial"])
-
-    watcher = threading.Thread(target=watch)
-    watcher.start()
-    try:
-        config = CampaignConfig(trials=2, seed=4, workers=2, rig=RigConfig())
-        summary = run_campaign(tmp_path / "c", config, view=state)
-    finally:
-        done.set()
-        watcher.join()
-    assert summary["trials"] == 2
-    assert trials and trials <= {"0", "1"}
-    assert state.frames_published > 0
-    assert state.snapshot(0)["phase"].startswith("ended")

@@ -28,7 +28,7 @@ pytestmark = [pytest.mark.slow,
 def landing_with_view():
     """`hil-landing land --view` on a free port, and the page's address."""
     proc = subprocess.Popen([sys.executable, "-m", "companion.cli", "land", "--view",
-                             "127.0.0.1:0", "--start", "1.5,-1,5,60", "--quiet"],
+                             "127.0.0.1:0", "--start", "1.5,-1,5,60", "--pace", "2", "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         url = None

@@ -139,6 +139,7 @@ def test_the_feed_publishes_frames_with_the_overlay_and_the_latest_sample(pad_fr
     deadline = time.monotonic() + 60  # the detector's first frame compiles it (numba)
     i = 0
     while state.frames_published < 3 and time.monotonic() < deadline:
+        state.snapshot(0)  # a page asks: the feed makes frames for it
         feed.sample(sample(0.1 * i))
         feed.frame(image, altitude, sizes)
         time.sleep(0.005)
@@ -167,3 +168,16 @@ def test_the_end_of_a_trial_wakes_a_waiting_page_and_is_waited_for():
     assert state.wait_until_seen(0.0)  # that page has everything
     state.publish(ViewMessage("1", PHASE, "later"))
     assert not state.wait_until_seen(0.1)  # ... until something newer comes
+
+
+def test_no_frame_is_made_while_no_page_is_watching(pad_frame):
+    state = LiveState()
+    feed = LiveFeed(state, "9", PAD, rate_hz=50.0)
+    for i in range(20):
+        feed.sample(sample(0.1 * i))
+        feed.frame(*pad_frame)
+        time.sleep(0.01)
+    feed.close("success")
+    assert state.frames_published == 0 and not state.watched()
+    assert state.snapshot(0)["samples"]  # the numbers are kept for a page that comes later
+    assert state.watched()  # ... and now one has come
