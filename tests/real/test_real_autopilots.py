@@ -45,7 +45,10 @@ def campaign(request, tmp_path_factory) -> tuple[str, Path]:
     autopilot = request.param
     path = _build(autopilot)
     out = tmp_path_factory.mktemp(f"campaign_{autopilot}")
+    # one SITL at a time, as the README's campaigns fly: two real-time SITLs sharing a 2-core
+    # machine slowed ArduCopter's landings to 27-53 s (2026-12-18)
     done = _hil_landing("campaign", f"--{autopilot}", path, "--trials", str(TRIALS),
+                        "--workers", "1",
                         "--out", str(out / "c"), timeout_s=600.0 * TRIALS)
     assert done.returncode == 0, done.stderr[-2000:]
     return autopilot, out / "c"
