@@ -183,8 +183,10 @@ def test_land_from_offboard_leaves_only_zero_setpoints_behind(airborne):
     step_vehicle_only(fc, 1.0)
     target = vehicle.commander.target
     assert target.received_s > vehicle.time_s - 0.5  # MAVSDK is still re-sending ...
-    # ... but only zeros (plus the client's small velocity-bias correction, fc/bias.py)
-    assert max(map(abs, target.vel)) < 0.05 and target.yaw_rate == 0.0
+    # ... but zeros, not the 1.5 m/s of before, plus the client's velocity-bias correction
+    # (fc/bias.py), which the deceleration's telemetry jitter in real time lifted to 0.11 m/s
+    # in 3 of about 10 runs here (a 0.05 bound failed them)
+    assert max(map(abs, target.vel)) < 0.25 and target.yaw_rate == 0.0
     assert vehicle.pose.altitude_m < altitude - 0.3 and vehicle.mode == "AUTO.LAND"
 
 
