@@ -17,17 +17,8 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
-from companion.live.messages import (
-    BEGIN,
-    END,
-    FRAME,
-    PHASE,
-    SAMPLE,
-    LiveSample,
-    PadView,
-    ViewMessage,
-    ViewSink,
-)
+from companion.live.messages import (BEGIN, END, FRAME, PHASE, SAMPLE, LiveSample, PadView,
+                                     ViewMessage, ViewSink)
 
 if TYPE_CHECKING:
     from zynq.ps import MarkerDetector

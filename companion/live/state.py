@@ -10,15 +10,7 @@ import time
 from collections import deque
 from dataclasses import asdict
 
-from companion.live.messages import (
-    BEGIN,
-    END,
-    FRAME,
-    PHASE,
-    SAMPLE,
-    LiveSample,
-    ViewMessage,
-)
+from companion.live.messages import (BEGIN, END, FRAME, PHASE, SAMPLE, LiveSample, ViewMessage)
 
 KEEP_SAMPLES = 1200  # 80 s at the feed's 15 Hz: the page's rolling plots show the last 30 s
 QUIET_S = 2.0  # a trial silent this long gives the view up to another (a campaign's workers)
