@@ -128,10 +128,11 @@ class RigConfig:
             if name == "dut-reset" and self.dut != TWIN:
                 raise ValueError("fault 'dut-reset' power-cycles the in-process twin (--dut "
                                  "twin); a board is reset by hand (docs/faults.md)")
-        if self.pace is not None and not (self.is_lockstep and 0.05 <= self.pace <= 100.0):
-            raise ValueError("--pace sets the lockstep clock's speed, within 0.05..100 (real "
-                             "time runs at the wall clock's own)" if self.is_lockstep else
-                             "--pace paces the lockstep clock; real time runs at the wall clock's own")
+        if self.pace is not None and not self.is_lockstep:
+            raise ValueError("--pace paces the lockstep clock; real time runs at the wall "
+                             "clock's own")
+        if self.pace is not None and not 0.05 <= self.pace <= 100.0:
+            raise ValueError(f"--pace must be within 0.05..100, got {self.pace}")
         if not 1.0 <= self.frame_rate_hz <= 120.0:
             raise ValueError(f"frame rate must be within 1..120 Hz, got {self.frame_rate_hz}")
 

@@ -29,12 +29,12 @@ from companion.safety import (SafetyConfig, Setpoint, SetpointWatchdog, Watchdog
 from companion.world_pose import ESTIMATE, GROUND_TRUTH
 from sitl.pose import Pose, wrap_angle
 from sitl.rangefinder import Rangefinder
+from zynq.controller import ALIGN, DESCEND, LANDED  # the DUT's stages, as the live view names them
 
 log = logging.getLogger(__name__)
 
 Progress = Callable[[str], None]
 DISTANCE_FRESH_S = 0.5  # a DISTANCE_SENSOR older than this: the autopilot stopped publishing it
-ALIGN, DESCEND, LAND = "align", "descend", "land"  # the DUT's stages (zynq/controller.py)
 DESCENDING_M_S = 0.1  # a setpoint down faster than this: the DUT is in its descent stage
 WARM_HEIGHTS_M = (8.0, 6.0, 4.5, 3.2, 2.4, 1.8, 1.4, 1.1, 0.9, 0.7)  # of the world warm-up
 
@@ -250,7 +250,7 @@ class LandingSession:
                 self._retrigger()
                 reply = None
             if reply is not None and reply.land:
-                self._stage = LAND
+                self._stage = LANDED
                 self._phase("DUT: land")
                 self._result.handover_error = self._pad_error(pose)
                 return None

@@ -27,7 +27,7 @@ class LiveSample:
     frame (x along its heading, y to its right)."""
 
     t_s: float
-    stage: str             # the DUT's: align, descend, land; or the companion's own phase
+    stage: str             # the DUT's: align, descend, landed (zynq/controller.py)
     north_m: float
     east_m: float
     altitude_m: float

@@ -36,8 +36,8 @@ def test_a_landing_shows_the_duts_stages_in_order_and_its_frames():
         watcher.join()
     assert result.succeeded
     stages = [s["stage"] for s in seen]
-    first = {stage: stages.index(stage) for stage in ("align", "descend", "land")}
-    assert first["align"] == 0 and first["align"] < first["descend"] < first["land"]
+    first = {stage: stages.index(stage) for stage in ("align", "descend", "landed")}
+    assert first["align"] == 0 and first["align"] < first["descend"] < first["landed"]
     assert state.snapshot(0)["phase"] == "ended: success"
     assert state.frames_published >= 20
     assert min(s["altitude_m"] for s in seen) < 0.2  # followed down to the ground

@@ -74,7 +74,7 @@ def test_the_page_follows_a_landing_live(landing_with_view, browser):
     page.wait_for_function("document.getElementById('phase').textContent.startsWith('ended')",
                            timeout=90_000)
     assert page.text_content("#phase") == "ended: success"
-    assert page.text_content("#stage") == "land"
+    assert page.text_content("#stage") == "landed"
     assert page.evaluate("window.liveStats.lastAltitude") < 0.9  # below H_L at the end
     out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 0 and json.loads(out)["outcome"] == "success"
