@@ -336,11 +336,12 @@ class LandingSession:
                 self._result.telemetry_age_ms.append(age_s * 1e3)
             view = rig.faults.camera_pose(pose, now)
             frame = rig.camera.render_gray(view)
-        if self._view is not None:
-            self._view.frame(frame, altitude, rig.dut.figures_for(altitude))
-        if rig.recording is not None:
-            rig.recording.frame(rig.dut.next_frame_id, now, view, altitude,
-                                rig.dut.figures_for(altitude), frame)
+        if self._view is not None or rig.recording is not None:
+            sizes = rig.dut.figures_for(altitude)  # what `f:` is answered with
+            if self._view is not None:
+                self._view.frame(frame, altitude, sizes)
+            if rig.recording is not None:
+                rig.recording.frame(rig.dut.next_frame_id, now, view, altitude, sizes, frame)
         try:
             if rig.config.is_lockstep:
                 timeout = self.config.silent_dut_timeout_s if self._dut_silent else None
@@ -402,7 +403,7 @@ class LandingSession:
             return
         result.outcome = SUCCESS
         self._phase(f"landed: error x={result.error_x_m:+.3f} m y={result.error_y_m:+.3f} m "
-                       f"theta={math.degrees(result.error_theta_rad):+.2f} deg")
+                    f"theta={math.degrees(result.error_theta_rad):+.2f} deg")
 
     def _descend_to_contact(self) -> tuple[float, tuple[Pose, Pose | None] | None]:
         """The last stretch, below where the camera sees the pad: straight down at the land
