@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 from companion.clock import LockstepClock
 from companion.fc import open_flight_controller
-from companion.fidelity.experiments import Recorder
+from companion.fidelity.experiments import EXPERIMENTS, Recorder
 from companion.fidelity.metrics import Comparison, compare, figures, group_figures
 
 if TYPE_CHECKING:
@@ -46,10 +46,11 @@ def load_recording(path: Path) -> dict:
 
 def replay_on_builtin(autopilot: str, seed: int = 1,
                       progress: Callable[[str], None] | None = None,
-                      params: "VehicleParams | None" = None) -> dict:
+                      params: "VehicleParams | None" = None,
+                      only: tuple[str, ...] = EXPERIMENTS) -> dict:
     """The experiments flown on the built-in vehicle's ``autopilot`` personality, in lockstep
     (``params``: the vehicle's, default its personality's own with the estimator that stands
-    in for that SITL's)."""
+    in for that SITL's; ``only``: these experiments)."""
     from sitl.vehicle.params import VehicleParams
     from sitl.vehicle.vehicle import SimulatedVehicle
 
@@ -64,4 +65,4 @@ def replay_on_builtin(autopilot: str, seed: int = 1,
                               seed=seed) as vehicle:
             holder.append(vehicle)
             fc.connect()
-            return Recorder(fc, progress).record()
+            return Recorder(fc, progress).record(only)

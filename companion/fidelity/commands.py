@@ -7,7 +7,19 @@ import json
 import sys
 from pathlib import Path
 
+from companion.fidelity.experiments import EXPERIMENTS
+
 EXIT_DIFFERENT = 1
+
+
+def _experiment_names(text: str) -> tuple[str, ...]:
+    names = tuple(name.strip() for name in text.split(",") if name.strip())
+    unknown = sorted(set(names) - set(EXPERIMENTS))
+    if not names or unknown:
+        raise argparse.ArgumentTypeError(
+            f"unknown experiment {', '.join(unknown) or repr(text)}; "
+            f"choose from {', '.join(EXPERIMENTS)}")
+    return names
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -33,6 +45,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="of a started SITL (default 1)")
     record.add_argument("--i-understand-this-flies", action="store_true",
                         help="allow arming the autopilot at --fc")
+    record.add_argument("--only", metavar="NAME[,NAME...]", type=_experiment_names,
+                        default=EXPERIMENTS,
+                        help=f"fly only these experiments ({', '.join(EXPERIMENTS)}; default all)")
     record.add_argument("--label", default="", help="free text kept in the file (version, host)")
     record.add_argument("--out", type=Path, required=True, help="the JSON file to write")
     record.set_defaults(handler=_run_record)
@@ -74,12 +89,12 @@ def _run_record(args: argparse.Namespace) -> int:
             url = args.fc or launcher.fc_url
             with open_flight_controller(url, WallClock(args.speed_factor), **RAW) as fc:
                 fc.connect()
-                recording = Recorder(fc, _progress).record()
+                recording = Recorder(fc, _progress).record(args.only)
         finally:
             if launcher is not None:
                 launcher.close()
     else:
-        recording = replay_on_builtin(args.autopilot, progress=_progress)
+        recording = replay_on_builtin(args.autopilot, progress=_progress, only=args.only)
     recording["label"] = args.label
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(recording, separators=(",", ":")) + "\n")

@@ -10,6 +10,9 @@ estimator (how far the truth wanders from the estimate) can be told apart:
 - ``hover``: zero velocity for ``HOVER_S`` (the estimator's errors, which a landing must absorb);
 - ``land``: the autopilot's land mode from the hand-over height (what follows the DUT's ``l:``);
 - ``loss``: moving forward, then no setpoints at all (the offboard/GUIDED setpoint-loss failsafe);
+- ``corrections``: small forward and right corrections at once, a sum of sines at the
+  frequencies where a landing hovering at H_L corrects itself (how much of them the vehicle
+  makes, and how late: a 1 m/s step does not show it);
 - ``boot``: the autopilot's boot time (its ``time_boot_ms``) at the first accepted arming.
 
 :meth:`Recorder.record` flies them all in one flight and returns a JSON-able dict; the same code
@@ -38,6 +41,23 @@ HANDOVER_M = 1.0      # the body's height at the DUT's `l:` (camera 0.9 m, 0.1 m
 LAND_TIMEOUT_S = 20.0
 LOSS_MOVE_S = 3.0     # forward at 1 m/s this long, then the stream stops
 LOSS_WATCH_S = 8.0
+
+# Small corrections: an ArduCopter SITL landing hovered 10 s at H_L in a limit cycle of about
+# 3 s period, its commands +/-0.1-0.2 m/s (docs/fidelity.md); each axis gets these sines, the
+# right one a quarter period behind the forward one.
+CORRECTION_HZ = (0.2, 0.33, 0.5)
+CORRECTION_M_S = 0.06   # amplitude of each sine
+CORRECTION_S = 15.0
+EXPERIMENTS = ("corrections", "steps", "hover", "setpoint_loss", "land")
+
+
+def correction_command(t_s: float) -> tuple[float, float, float, float]:
+    """The body setpoint of the ``corrections`` experiment ``t_s`` after it began."""
+    forward = sum(math.sin(2 * math.pi * f * t_s + i) for i, f in enumerate(CORRECTION_HZ))
+    right = sum(math.sin(2 * math.pi * f * t_s + i - math.pi / 2)
+                for i, f in enumerate(CORRECTION_HZ))
+    return CORRECTION_M_S * forward, CORRECTION_M_S * right, 0.0, 0.0
+
 
 # (name, body command: forward, right, down m/s, yaw rate rad/s, the response it is read on)
 STEPS: tuple[tuple[str, tuple[float, float, float, float], str], ...] = (
@@ -107,7 +127,12 @@ class Recorder:
         self.fc.fly_to(0.0, 0.0, altitude_m, 0.0, timeout_s=40.0)
         self.fc.start_offboard()
 
-    def record(self) -> dict:
+    def record(self, only: tuple[str, ...] = EXPERIMENTS) -> dict:
+        """Fly the experiments (``only`` these of :data:`EXPERIMENTS`); the recording."""
+        unknown = sorted(set(only) - set(EXPERIMENTS))
+        if unknown:
+            raise ValueError(f"unknown experiment {', '.join(unknown)}; "
+                             f"choose from {', '.join(EXPERIMENTS)}")
         fc = self.fc
         fc.wait_ready(timeout_s=120.0)
         if self.world.anchor() != "ground_truth":
@@ -120,6 +145,13 @@ class Recorder:
         self._progress(f"armed {boot['armed_s']} s after boot")
         fc.takeoff(LOW_M)
         experiments: dict[str, dict] = {}
+        for name in EXPERIMENTS:  # in this order, whichever were asked for
+            if name in only:
+                getattr(self, f"_{name}")(experiments)
+        return {"autopilot": fc.autopilot, "boot": boot, "sample_hz": SAMPLE_HZ,
+                "columns": COLUMNS, "experiments": experiments}
+
+    def _steps(self, experiments: dict[str, dict]) -> None:
         for altitude in (LOW_M, HIGH_M):
             for name, setpoint, response in STEPS:
                 key = f"{name}_at_{altitude:g}m"
@@ -130,10 +162,22 @@ class Recorder:
                 experiments[key] = {"kind": "step", "command": list(setpoint),
                                     "response": response, "step_at_s": LEAD_S,
                                     "release_at_s": LEAD_S + HOLD_S, "rows": rows}
+
+    def _corrections(self, experiments: dict[str, dict]) -> None:
+        self._progress("small corrections")
+        self.hover_at(LOW_M)
+        rows = self.watch(LEAD_S + CORRECTION_S, lambda t: (
+            correction_command(t - LEAD_S) if t >= LEAD_S else (0.0, 0.0, 0.0, 0.0)))
+        experiments["corrections"] = {"kind": "corrections", "start_at_s": LEAD_S, "rows": rows}
+
+    def _hover(self, experiments: dict[str, dict]) -> None:
         self._progress(f"hover {HOVER_S:g} s")
         self.hover_at(HIGH_M)  # high: an estimator's vertical error may carry it metres
         experiments["hover"] = {"kind": "hover", "rows": self.watch(
             HOVER_S, lambda t: (0.0, 0.0, 0.0, 0.0))}
+
+    def _setpoint_loss(self, experiments: dict[str, dict]) -> None:
+        fc = self.fc
         self._progress("setpoint loss")
         self.hover_at(LOW_M)
         moving = self.watch(LOSS_MOVE_S, lambda t: (1.0, 0.0, 0.0, 0.0))
@@ -141,11 +185,12 @@ class Recorder:
         lost = self.watch(LOSS_WATCH_S, lambda t: None, t_offset_s=LOSS_MOVE_S)
         experiments["setpoint_loss"] = {"kind": "loss", "stream_stopped_at_s": LOSS_MOVE_S,
                                         "rows": moving + lost}
+
+    def _land(self, experiments: dict[str, dict]) -> None:
+        fc = self.fc
         self._progress("land from the hand-over height")
         self.hover_at(HANDOVER_M)
         self.watch(2.0, lambda t: (0.0, 0.0, 0.0, 0.0))
         fc.land()
         experiments["land"] = {"kind": "land", "rows": self.watch(
             LAND_TIMEOUT_S, lambda t: None, until=lambda: fc.telemetry.armed is False)}
-        return {"autopilot": fc.autopilot, "boot": boot, "sample_hz": SAMPLE_HZ,
-                "columns": COLUMNS, "experiments": experiments}

@@ -5,6 +5,10 @@ Steps, on the autopilot's *estimate* (its control; yaw rate on the truth): ``lag
 the command), ``rise_s`` (to 63 %), ``overshoot`` (peak beyond the command, as a fraction of
 it), ``final`` (mean over the hold's last second, as a fraction), ``stop_s`` (from the release
 until under 37 % of where it was).
+Small corrections, on the estimate as the steps (the truth adds the estimator's errors, which
+the hover measures), per horizontal axis then averaged:
+``small_gain`` (least-squares amplitude of the response, as a fraction of the command, at the
+best lag) and ``small_lag_s`` (the lag of best correlation, 0-1.5 s).
 Hover, truth against estimate (the estimator): ``velocity_error_m_s`` (rms per horizontal
 axis), ``vertical_velocity_error_m_s``, ``velocity_error_corr_s`` (1/e correlation time),
 ``position_error_change_m`` (rms change of the horizontal position error over 1.5 s, per axis:
@@ -23,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from companion.fidelity.experiments import HOLD_S
+from companion.fidelity.experiments import HOLD_S, correction_command
 
 # Per figure: (absolute, relative) tolerance; a pair of values agrees within the larger.
 TOLERANCES: dict[str, tuple[float, float]] = {
@@ -32,6 +36,8 @@ TOLERANCES: dict[str, tuple[float, float]] = {
     "overshoot": (0.15, 0.0),
     "final": (0.10, 0.0),
     "stop_s": (0.3, 0.35),
+    "small_gain": (0.15, 0.0),
+    "small_lag_s": (0.1, 0.0),
     "velocity_error_m_s": (0.03, 0.5),
     "vertical_velocity_error_m_s": (0.03, 0.5),
     "velocity_error_corr_s": (1.0, 0.5),
@@ -45,6 +51,8 @@ TOLERANCES: dict[str, tuple[float, float]] = {
     "armed_s": (1.0, 0.3),
 }
 _STOPPED_M_S = 0.2
+_SETTLE_S = 2.0             # corrections: read from this long after they began
+_LAGS_S = np.arange(0.0, 1.5, 0.02)
 _GROUND_M = 0.08
 _CHANGE_WINDOW_S = 1.5
 
@@ -162,8 +170,28 @@ def loss_figures(experiment: dict, names: list[str]) -> dict[str, float | None]:
             "mode_change_s": _since(changed, stopped_at)}
 
 
-_FIGURES = {"step": step_figures, "hover": hover_figures, "land": land_figures,
-            "loss": loss_figures}
+def correction_figures(experiment: dict, names: list[str]) -> dict[str, float | None]:
+    data = _columns(experiment, names)
+    t = data["t_s"]
+    start = experiment["start_at_s"]
+    window = t >= start + _SETTLE_S
+    if window.sum() < 25:
+        return {"small_gain": None, "small_lag_s": None}
+    gains, lags = [], []
+    for axis, response in enumerate(("est_forward_m_s", "est_right_m_s")):
+        tw = t[window]
+        command = np.array([correction_command(ti - start)[axis] for ti in tw])
+        best = max(_LAGS_S, key=lambda lag: float(np.dot(
+            np.interp(tw + lag, t, data[response]), command)))
+        moved = np.interp(tw + best, t, data[response])
+        gains.append(float(np.dot(moved, command) / np.dot(command, command)))
+        lags.append(float(best))
+    return {"small_gain": round(float(np.mean(gains)), 3),
+            "small_lag_s": round(float(np.mean(lags)), 3)}
+
+
+_FIGURES = {"step": step_figures, "corrections": correction_figures, "hover": hover_figures,
+            "land": land_figures, "loss": loss_figures}
 
 
 def figures(recording: dict) -> dict[str, dict[str, float | None]]:

@@ -15,7 +15,10 @@ a further ``offboard_loss_action_delay_s`` (1 s, so ~2 s in total as observed on
 mode becomes POSCTL, hovering; after ``offboard_loss_land_after_s`` (5 s) more without any
 new mode command it lands (AUTO.LAND) and disarms on the ground.
 ArduPilot GUIDED: a velocity target is flown for GUID_TIMEOUT (3 s) after the last one, then the
-vehicle stops and holds in GUIDED.
+vehicle stops and holds in GUIDED. Unlike PX4's offboard velocity control, ArduCopter's also
+holds the horizontal path the velocity targets trace (GUID_OPTIONS bit 4 unset, its default):
+the position target moves with the commanded velocity and the position loop pulls the vehicle
+back onto it, so a vehicle that lagged catches up (docs/fidelity.md).
 """
 
 from __future__ import annotations
@@ -36,6 +39,9 @@ _BRAKED_SPEED_MPS = 0.3   # below this a braking vehicle locks its hold position
 _BRAKING_MARGIN_S = 0.5   # ... or once braking should be over: a biased velocity estimate
                           # (PX4 SIH's) may never read that low
 _TAKEOFF_DONE_M = 0.1     # takeoff ends this close below the target altitude
+GUIDED_NO_POSITION_HOLD = 16  # GUID_OPTIONS bit 4: "Do not stabilize PositionXY"
+_GUIDED_PATH_LEASH_M = 2.0    # the path stays this close to the vehicle (a blocked vehicle must
+                              # not build up a long catch-up run)
 
 
 class Result(enum.Enum):
@@ -85,6 +91,8 @@ class Commander:
         self._failsafe_hold_since: float | None = None
         self._hold: list[float] | None = None
         self._braked_by_s: float | None = None
+        self._guided_path: list[float] | None = None  # ArduCopter's velocity path (x, y)
+        self._shaped: list[float] | None = None  # and its shaped velocity (vx, vy, ax, ay)
         self._takeoff_down_m = 0.0
         self._takeoff_xy: tuple[float, float] | None = None
         self._takeoff_yaw: float | None = None
@@ -229,9 +237,7 @@ class Commander:
         self._check_failsafes(now_s)
         b = self.behaviour
         if b is Behaviour.TRACK:
-            t = self.target
-            return Setpoint(pos=t.pos, vel=t.vel, yaw=t.yaw, yaw_rate=t.yaw_rate,
-                            yaw_slew_rad_s=self.params.yaw_rate_max_rad_s)
+            return self._track_setpoint(self.target, pos, vel, dt)
         if b is Behaviour.TAKEOFF:
             return self._takeoff_setpoint(pos)
         speed = math.hypot(vel[0], vel[1])  # horizontal: a landing descends meanwhile
@@ -251,6 +257,60 @@ class Commander:
         return self._auto(pos=(hold[0], hold[1], hold[2]))
 
     # ------------------------------------------------------------------ internals
+    def _track_setpoint(self, target: Target, pos: list[float], vel_now: list[float],
+                        dt: float) -> Setpoint:
+        """The controller's setpoint for a target; ArduCopter shapes horizontal velocity targets
+        and holds the path they trace (see the module's doc)."""
+        vel, track_pos, acc_ff, path_gain = target.vel, target.pos, (0.0, 0.0), None
+        vx, vy = vel[0], vel[1]
+        if (self._px4 or vx is None or vy is None or track_pos[0] is not None
+                or track_pos[1] is not None):
+            self._guided_path = self._shaped = None
+        else:
+            shaped = self._shape_velocity((vx, vy), vel_now, dt)
+            vel = (shaped[0], shaped[1], vel[2])
+            acc_ff = (self._shaped[2], self._shaped[3])
+            if int(self.params.ardupilot_guided_options) & GUIDED_NO_POSITION_HOLD:
+                self._guided_path = None
+            else:
+                track_pos = self._follow_path(shaped, pos, dt) + (track_pos[2],)
+                path_gain = self.params.ardupilot_path_gain
+        return Setpoint(pos=track_pos, vel=vel, yaw=target.yaw, yaw_rate=target.yaw_rate,
+                        acc_ff=acc_ff, xy_pos_gain=path_gain,
+                        yaw_slew_rad_s=self.params.yaw_rate_max_rad_s)
+
+    def _shape_velocity(self, commanded: tuple[float, float], vel_now: list[float],
+                        dt: float) -> tuple[float, float]:
+        """ArduCopter's shape_vel_accel: the acceleration toward the commanded velocity is
+        jerk_max / accel_max per m/s of difference, at most accel_max, reached at jerk_max."""
+        par = self.params
+        accel_max, jerk_max = par.ardupilot_guided_accel_mps2, par.ardupilot_jerk_mps3
+        if self._shaped is None:
+            self._shaped = [vel_now[0], vel_now[1], 0.0, 0.0]  # from the vehicle's motion
+        shaped = self._shaped
+        kpa = jerk_max / accel_max
+        step = jerk_max * dt
+        for i in range(2):
+            want = min(max(kpa * (commanded[i] - shaped[i]), -accel_max), accel_max)
+            shaped[2 + i] += min(max(want - shaped[2 + i], -step), step)
+            shaped[i] += shaped[2 + i] * dt
+        return shaped[0], shaped[1]
+
+    def _follow_path(self, velocity: tuple[float, float], pos: list[float],
+                     dt: float) -> tuple[float, float]:
+        """The path the shaped velocity traces from where the vehicle was when it began."""
+        if self._guided_path is None:
+            self._guided_path = [pos[0], pos[1]]
+        path = self._guided_path
+        path[0] += velocity[0] * dt
+        path[1] += velocity[1] * dt
+        off_x, off_y = path[0] - pos[0], path[1] - pos[1]
+        off = math.hypot(off_x, off_y)
+        if off > _GUIDED_PATH_LEASH_M:
+            path[0] = pos[0] + off_x * _GUIDED_PATH_LEASH_M / off
+            path[1] = pos[1] + off_y * _GUIDED_PATH_LEASH_M / off
+        return path[0], path[1]
+
     def _enter_mode_behaviour(self) -> None:
         if not self.armed:
             self.behaviour = Behaviour.IDLE
@@ -263,6 +323,7 @@ class Commander:
     def _start_hold(self, behaviour: Behaviour) -> None:
         self.behaviour = behaviour
         self._hold = None
+        self._guided_path = self._shaped = None
         self._braked_by_s = None  # set at the first step of the hold
 
     def _takeoff_setpoint(self, pos: list[float]) -> Setpoint:

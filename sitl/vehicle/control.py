@@ -26,6 +26,8 @@ class Setpoint:
     vel: tuple[float | None, float | None, float | None] = (None, None, None)
     yaw: float | None = None
     yaw_rate: float | None = None
+    acc_ff: tuple[float, float] = (0.0, 0.0)  # horizontal acceleration feed-forward (ArduCopter)
+    xy_pos_gain: float | None = None  # instead of the parameters' (ArduCopter's GUIDED path)
     xy_vel_max: float = math.inf
     up_max: float = math.inf
     down_max: float = math.inf
@@ -74,7 +76,8 @@ class Controller:
         """Collective thrust [N] and body torques [N m] for this step."""
         par = self.params
         # --- position -> velocity setpoint ---
-        gains = (par.xy_pos_gain, par.xy_pos_gain, par.z_pos_gain)
+        xy_gain = par.xy_pos_gain if sp.xy_pos_gain is None else sp.xy_pos_gain
+        gains = (xy_gain, xy_gain, par.z_pos_gain)
         vsp = [0.0, 0.0, 0.0]
         for i in range(3):
             target = sp.pos[i]
@@ -99,8 +102,8 @@ class Controller:
         # --- velocity -> acceleration (PI) -> specific-force vector ---
         it = self._int
         ex, ey, ez = vsp[0] - vel[0], vsp[1] - vel[1], vsp[2] - vel[2]
-        ax = par.xy_vel_gain * ex + it[0]
-        ay = par.xy_vel_gain * ey + it[1]
+        ax = par.xy_vel_gain * ex + it[0] + sp.acc_ff[0]
+        ay = par.xy_vel_gain * ey + it[1] + sp.acc_ff[1]
         az = par.z_vel_gain * ez + it[2]
         fz = az - GRAVITY_MPS2
         f_max = self._thrust_max / par.mass_kg

@@ -45,6 +45,7 @@ PX4_PARAMS = (
     ParamSpec("MPC_Z_VEL_MAX_UP", "z_vel_max_up_mps"),
 )
 ARDUPILOT_PARAMS = (
+    ParamSpec("GUID_OPTIONS", "ardupilot_guided_options"),
     ParamSpec("GUID_TIMEOUT", "ardupilot_guided_timeout_s"),
     ParamSpec("LAND_ALT_LOW", "ardupilot_land_alt_low_m", 0.01),   # cm
     ParamSpec("LAND_SPEED", "ardupilot_land_speed_mps", 0.01),     # cm/s

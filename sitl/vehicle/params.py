@@ -29,8 +29,12 @@ PX4_SIH_RESPONSE = {
     "setpoint_delay_s": 0.1, "z_vel_gain": 5.0, "z_vel_integral": 1.5, "yaw_rate_gain": 3.0,
     "yaw_att_gain": 1.0, "acc_hor_max_mps2": 1.5, "land_crawl_speed_mps": 0.45,
 }
-# ArduCopter SITL answers a GUIDED velocity step about 0.17 s later than the bare airframe.
-ARDUPILOT_SITL_RESPONSE = {"setpoint_delay_s": 0.17}
+# ArduCopter SITL's GUIDED velocity control (shaped, holding its path: sitl/vehicle/commander.py)
+# fitted to the commands a real ArduCopter landing sent hovering at H_L, replayed, and to the
+# steps: 0.12 s of dead time, a softer velocity loop, a pull of 2 per second back onto the path;
+# its velocity error correlates for 2.5 s (docs/fidelity.md).
+ARDUPILOT_SITL_RESPONSE = {"setpoint_delay_s": 0.12, "xy_vel_gain": 1.4, "ardupilot_path_gain": 2.0,
+                           "velocity_drift_time_constant_s": 2.5}
 RESPONSES = {"px4": PX4_SIH_RESPONSE, "ardupilot": ARDUPILOT_SITL_RESPONSE}
 # Estimator errors: "default", a good GNSS + IMU estimate; "px4-sih", measured on PX4 v1.16 SIH
 # hovering under zero velocity commands: the velocity estimate off by 0.22 m/s rms
@@ -146,6 +150,11 @@ class VehicleParams:
     ardupilot_land_speed_mps: float = 0.5       # LAND_SPEED 50 cm/s
     ardupilot_land_alt_low_m: float = 10.0      # LAND_ALT_LOW: above it descend faster
     ardupilot_descent_max_mps: float = 1.5      # WPNAV_SPEED_DN
+    ardupilot_guided_accel_mps2: float = 2.5    # WPNAV_ACCEL: GUIDED's velocity shaping ...
+    ardupilot_jerk_mps3: float = 5.0            # ... PSC_JERK_NE
+    ardupilot_path_gain: float = 1.0            # 1/s: back onto that path (PSC_NE_POS_P)
+    ardupilot_guided_options: float = 0.0       # GUID_OPTIONS (bit 4, 16: velocity targets
+                                                # do not hold position)
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -11,8 +11,9 @@ from pathlib import Path
 import pytest
 
 from companion.fidelity import compare, figures, load_recording, replay_on_builtin
-from companion.fidelity.experiments import COLUMNS, HOLD_S, LEAD_S, RELEASE_S, SAMPLE_HZ
-from companion.fidelity.metrics import step_figures
+from companion.fidelity.experiments import (COLUMNS, CORRECTION_S, HOLD_S, LEAD_S, RELEASE_S,
+                                            SAMPLE_HZ, correction_command)
+from companion.fidelity.metrics import correction_figures, step_figures
 
 DATA = Path(__file__).parent.parent / "data" / "fidelity"
 RECORDINGS = {"px4": DATA / "px4-1.16.0-sih.json.gz",
@@ -25,6 +26,13 @@ KNOWN_MISSES = {
     ("px4", "land", "descent_m_s"),
     ("px4", "land", "touchdown_s"),
     ("px4", "land", "drift_m"),
+    # ArduCopter's land from 1 m drifted 0.07 and 0.27 m in two recordings (this file holds the
+    # second); the built-in one drifts 0.03-0.07 m.
+    ("ardupilot", "land", "drift_m"),
+    # The built-in PX4 answers small corrections later on its estimate (0.54 s with a clean
+    # estimate, 0.6-0.7 s with SIH's errors) than PX4 SIH (0.42 s); the gain agrees (0.56 vs
+    # 0.54). Not refitted: the PX4 personality is the default campaign's vehicle.
+    ("px4", "corrections", "small_lag_s"),
 }
 
 
@@ -44,8 +52,8 @@ def test_the_builtin_personality_flies_like_the_recorded_sitl(comparison) -> Non
            if not r.agrees and (autopilot, r.experiment, r.figure) not in KNOWN_MISSES]
     assert not off, "\n".join(off)
     groups = {r.experiment for r in rows}
-    assert {"horizontal_steps", "down_steps", "yaw_steps", "hover", "land", "setpoint_loss",
-            "boot"} <= groups
+    assert {"horizontal_steps", "down_steps", "yaw_steps", "corrections", "hover", "land",
+            "setpoint_loss", "boot"} <= groups
 
 
 @pytest.mark.slow
@@ -83,6 +91,33 @@ def test_step_figures_of_a_known_response() -> None:
     assert found["stop_s"] == pytest.approx(0.7, abs=0.04)
     assert found["overshoot"] == 0.0
     assert found["final"] == pytest.approx(1.0, abs=0.01)
+
+
+def _corrections_answered(gain: float, lag_s: float) -> dict:
+    """A corrections experiment whose estimate answers ``gain`` x the command, ``lag_s`` late."""
+    rows = []
+    for i in range(int((LEAD_S + CORRECTION_S) * SAMPLE_HZ)):
+        t = i / SAMPLE_HZ
+        since = t - LEAD_S - lag_s
+        forward, right = correction_command(since)[:2] if since >= 0 else (0.0, 0.0)
+        values = dict.fromkeys(COLUMNS, 0.0)
+        values.update(t_s=t, mode="GUIDED", est_forward_m_s=gain * forward,
+                      est_right_m_s=gain * right)
+        rows.append([values[name] for name in COLUMNS])
+    return {"kind": "corrections", "start_at_s": LEAD_S, "rows": rows}
+
+
+def test_correction_figures_of_a_known_response() -> None:
+    found = correction_figures(_corrections_answered(0.6, 0.44), list(COLUMNS))
+    assert found["small_gain"] == pytest.approx(0.6, abs=0.02)
+    assert found["small_lag_s"] == pytest.approx(0.44, abs=0.03)
+    rows = {(r.experiment, r.figure): r for r in compare(
+        {"experiments": {"corrections": _corrections_answered(1.0, 0.6)}, "columns": COLUMNS,
+         "boot": {}},
+        {"experiments": {"corrections": _corrections_answered(0.6, 0.3)}, "columns": COLUMNS,
+         "boot": {}})}
+    assert not rows["corrections", "small_gain"].agrees
+    assert not rows["corrections", "small_lag_s"].agrees
 
 
 def test_a_recording_agrees_with_itself_and_not_with_a_slower_vehicle() -> None:

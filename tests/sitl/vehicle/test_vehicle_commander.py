@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+from itertools import pairwise
+
 import pytest
 
 from sitl.vehicle import SimulatedVehicle, VehicleParams
 from sitl.vehicle.commander import Result
+from sitl.vehicle.setpoints import FRAME_LOCAL_NED, resolve_target
+
+VELOCITY_ONLY = 0b0000_1101_1100_0111  # vx, vy, vz; no position, acceleration, yaw or rate
 
 CALM = VehicleParams(velocity_drift_sigma_mps=0.0)
 
@@ -78,3 +84,62 @@ def test_vehicle_params_reject_impossible_airframes():
         VehicleParams(mass_kg=0.0)
     with pytest.raises(ValueError, match="wind"):
         VehicleParams(wind_ned_mps=(1.0, float("nan"), 0.0))
+
+
+def guided_hover(guided_options: float = 0.0) -> SimulatedVehicle:
+    params = replace(VehicleParams.for_autopilot("ardupilot"), velocity_drift_sigma_mps=0.0,
+                     ardupilot_arm_ready_after_s=1.0, ardupilot_ekf_origin_after_s=0.5,
+                     ardupilot_guided_options=guided_options)
+    v = SimulatedVehicle(params, autopilot="ardupilot", mavlink_url=None)
+    v.advance(1.5)
+    c = v.commander
+    assert c.set_mode(v.time_s, "GUIDED") is Result.ACCEPTED
+    assert c.arm(v.time_s) is Result.ACCEPTED
+    assert c.takeoff(v.time_s, 5.0, None) is Result.ACCEPTED
+    v.advance(12.0)
+    return v
+
+
+def fly_guided_velocity(v: SimulatedVehicle, seconds: float, north_m_s: float,
+                        on_tick=None) -> None:
+    for _ in range(round(seconds / 0.05)):
+        target = resolve_target(FRAME_LOCAL_NED, VELOCITY_ONLY, (0, 0, 0), (north_m_s, 0, 0),
+                                0.0, 0.0, v.estimated_position_ned, v.attitude_euler[2],
+                                v.time_s)
+        v.commander.set_target(target)
+        v.advance(0.05)
+        if on_tick:
+            on_tick(v)
+
+
+def pushed_offset(guided_options: float) -> float:
+    """Where a hovering vehicle ends, told to hold still, after a 5 s gust of 8 m/s."""
+    v = guided_hover(guided_options)
+    start = v.pose.north_m
+    fly_guided_velocity(v, 2.0, 0.0)
+    v.params = replace(v.params, wind_ned_mps=(8.0, 0.0, 0.0))  # the physics reads it each step
+    fly_guided_velocity(v, 5.0, 0.0)
+    v.params = replace(v.params, wind_ned_mps=(0.0, 0.0, 0.0))
+    fly_guided_velocity(v, 8.0, 0.0)
+    return v.pose.north_m - start
+
+
+def test_ardupilot_guided_velocity_holds_its_path_unless_guid_options_bit_4():
+    """ArduCopter's GUIDED velocity control also holds the path the targets trace: pushed off
+    it, the vehicle comes back; with GUID_OPTIONS bit 4 ("Do not stabilize PositionXY") it
+    stops where the push left it (PX4's offboard velocity control does the same)."""
+    assert abs(pushed_offset(0.0)) < 0.1
+    assert pushed_offset(16.0) > 0.2
+
+
+def test_ardupilot_shapes_a_velocity_step_within_wpnav_accel():
+    v = guided_hover()
+    speeds = []
+    fly_guided_velocity(v, 5.0, 1.0, on_tick=lambda v: speeds.append(v.velocity_ned[0]))
+    accel = max(b - a for a, b in pairwise(speeds)) / 0.05
+    assert accel <= v.params.ardupilot_guided_accel_mps2 + 0.3
+    assert speeds[-1] == pytest.approx(1.0, abs=0.06)
+    start = v.pose.north_m
+    fly_guided_velocity(v, 4.0, 0.0)
+    # stopped on the path: the shaped deceleration's distance, no catch-up run beyond it
+    assert 0.3 < v.pose.north_m - start < 1.0

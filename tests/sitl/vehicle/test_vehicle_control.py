@@ -169,7 +169,7 @@ def test_each_personality_gets_its_fitted_response_and_the_default_estimator():
     assert (px4.mass_kg, px4.drag_linear_ns_per_m, px4.setpoint_delay_s) == (1.0, 1.0, 0.1)
     assert px4.velocity_drift_sigma_mps == VehicleParams().velocity_drift_sigma_mps
     ardupilot = VehicleParams.for_autopilot("ardupilot")
-    assert ardupilot.setpoint_delay_s == pytest.approx(0.17)
+    assert (ardupilot.setpoint_delay_s, ardupilot.ardupilot_path_gain) == (0.12, 2.0)
     sih = VehicleParams.for_autopilot("px4", "px4-sih")
     assert (sih.velocity_drift_sigma_mps, sih.vertical_velocity_drift_sigma_mps) == (0.22, 0.21)
     with pytest.raises(ValueError, match="estimator"):
