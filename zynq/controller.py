@@ -74,7 +74,8 @@ class ControllerConfig:
     # "body": the altitude is the centre of mass's, the camera is camera_down_m lower.
     altitude_reference: Literal["camera", "body"] = "camera"
     # Gains, named as in the paper.
-    k1_xy: float = 1.2              # 1/s: horizontal speed per metre of error, at most ...
+    k1_xy: float = 1.0              # 1/s: horizontal speed per metre of error (1.2 rang on
+    # ArduCopter, which makes all of a small correction where PX4 SIH makes half), at most ...
     k1_height_m_s: float = 2.5      # ... and at most this / camera height (tilt coupling, below)
     k2_z: float = 0.5               # 1/s: descent speed per metre above H_L
     k3_yaw: float = 1.5             # 1/s: yaw rate (rad/s) per radian of heading error, while
