@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from companion.cli import main
 from companion.fidelity import compare, figures, load_recording, replay_on_builtin
 from companion.fidelity.experiments import (COLUMNS, CORRECTION_S, HOLD_S, LEAD_S, RELEASE_S,
                                             SAMPLE_HZ, correction_command)
@@ -147,3 +148,19 @@ def test_every_recorded_experiment_has_figures() -> None:
         found = figures(load_recording(path))
         assert found["boot"]["armed_s"] > 0
         assert found["hover"]["velocity_error_m_s"] is not None
+
+
+def test_record_only_some_experiments_and_a_wrong_name_is_one_line(tmp_path: Path,
+                                                                   capsys) -> None:
+    out = tmp_path / "ap.json"
+    assert main(["fidelity", "record", "--autopilot", "ardupilot", "--only", "corrections",
+                 "--out", str(out)]) == 0
+    recorded = load_recording(out)
+    assert list(recorded["experiments"]) == ["corrections"]
+    assert figures(recorded)["corrections"]["small_gain"] > 0.5
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as stopped:
+        main(["fidelity", "record", "--only", "steps,wobble", "--out", str(tmp_path / "x.json")])
+    assert stopped.value.code == 2
+    err = capsys.readouterr().err
+    assert "wobble" in err and "corrections" in err and len(err.strip().splitlines()) == 1
