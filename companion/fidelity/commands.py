@@ -25,9 +25,10 @@ def _experiment_names(text: str) -> tuple[str, ...]:
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "fidelity", help="record an autopilot's responses; compare the built-in vehicle with them",
-        description="Step responses (forward, right, down, yaw rate at 4 and 9 m), the land "
-                    "mode from the hand-over height, the setpoint-loss failsafe and the time "
-                    "to arm, flown the same way on any autopilot (docs/fidelity.md).")
+        description="Small corrections as a landing makes them at H_L, step responses "
+                    "(forward, right, down, yaw rate at 4 and 9 m), the land mode from the "
+                    "hand-over height, the setpoint-loss failsafe and the time to arm, flown "
+                    "the same way on any autopilot (docs/fidelity.md).")
     verbs = parser.add_subparsers(dest="verb", metavar="VERB", required=True)
     record = verbs.add_parser(
         "record", help="fly the experiments on a SITL (or the built-in vehicle) into a JSON file",
