@@ -7,19 +7,16 @@ import json
 import sys
 from pathlib import Path
 
-from companion.fidelity.experiments import EXPERIMENTS
+from companion.fidelity.experiments import EXPERIMENTS, experiment_names
 
 EXIT_DIFFERENT = 1
 
 
 def _experiment_names(text: str) -> tuple[str, ...]:
-    names = tuple(name.strip() for name in text.split(",") if name.strip())
-    unknown = sorted(set(names) - set(EXPERIMENTS))
-    if not names or unknown:
-        raise argparse.ArgumentTypeError(
-            f"unknown experiment {', '.join(unknown) or repr(text)}; "
-            f"choose from {', '.join(EXPERIMENTS)}")
-    return names
+    try:
+        return experiment_names(tuple(name.strip() for name in text.split(",") if name.strip()))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

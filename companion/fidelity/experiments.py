@@ -51,6 +51,15 @@ CORRECTION_S = 15.0
 EXPERIMENTS = ("corrections", "steps", "hover", "setpoint_loss", "land")
 
 
+def experiment_names(names: tuple[str, ...]) -> tuple[str, ...]:
+    """``names`` if each is one of :data:`EXPERIMENTS` (and there is one), else ValueError."""
+    unknown = sorted(set(names) - set(EXPERIMENTS))
+    if not names or unknown:
+        raise ValueError(f"unknown experiment {', '.join(unknown) or 'none given'}; "
+                         f"choose from {', '.join(EXPERIMENTS)}")
+    return names
+
+
 def correction_command(t_s: float) -> tuple[float, float, float, float]:
     """The body setpoint of the ``corrections`` experiment ``t_s`` after it began."""
     forward = sum(math.sin(2 * math.pi * f * t_s + i) for i, f in enumerate(CORRECTION_HZ))
@@ -129,10 +138,7 @@ class Recorder:
 
     def record(self, only: tuple[str, ...] = EXPERIMENTS) -> dict:
         """Fly the experiments (``only`` these of :data:`EXPERIMENTS`); the recording."""
-        unknown = sorted(set(only) - set(EXPERIMENTS))
-        if unknown:
-            raise ValueError(f"unknown experiment {', '.join(unknown)}; "
-                             f"choose from {', '.join(EXPERIMENTS)}")
+        experiment_names(only)
         fc = self.fc
         fc.wait_ready(timeout_s=120.0)
         if self.world.anchor() != "ground_truth":

@@ -267,9 +267,8 @@ class Commander:
                 or track_pos[1] is not None):
             self._guided_path = self._shaped = None
         else:
-            shaped = self._shape_velocity((vx, vy), vel_now, dt)
+            shaped, acc_ff = self._shape_velocity((vx, vy), vel_now, dt)
             vel = (shaped[0], shaped[1], vel[2])
-            acc_ff = (self._shaped[2], self._shaped[3])
             if int(self.params.ardupilot_guided_options) & GUIDED_NO_POSITION_HOLD:
                 self._guided_path = None
             else:
@@ -279,10 +278,11 @@ class Commander:
                         acc_ff=acc_ff, xy_pos_gain=path_gain,
                         yaw_slew_rad_s=self.params.yaw_rate_max_rad_s)
 
-    def _shape_velocity(self, commanded: tuple[float, float], vel_now: list[float],
-                        dt: float) -> tuple[float, float]:
+    def _shape_velocity(self, commanded: tuple[float, float], vel_now: list[float], dt: float
+                        ) -> tuple[tuple[float, float], tuple[float, float]]:
         """ArduCopter's shape_vel_accel: the acceleration toward the commanded velocity is
-        jerk_max / accel_max per m/s of difference, at most accel_max, reached at jerk_max."""
+        jerk_max / accel_max per m/s of difference, at most accel_max, reached at jerk_max.
+        The shaped velocity and its acceleration (fed forward)."""
         par = self.params
         accel_max, jerk_max = par.ardupilot_guided_accel_mps2, par.ardupilot_jerk_mps3
         if self._shaped is None:
@@ -294,7 +294,7 @@ class Commander:
             want = min(max(kpa * (commanded[i] - shaped[i]), -accel_max), accel_max)
             shaped[2 + i] += min(max(want - shaped[2 + i], -step), step)
             shaped[i] += shaped[2 + i] * dt
-        return shaped[0], shaped[1]
+        return (shaped[0], shaped[1]), (shaped[2], shaped[3])
 
     def _follow_path(self, velocity: tuple[float, float], pos: list[float],
                      dt: float) -> tuple[float, float]:
