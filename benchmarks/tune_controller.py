@@ -8,6 +8,7 @@ camera's ground truth, or with ``--detector`` the rendered frames through ``zynq
     python benchmarks/tune_controller.py --trials 100 --drift 0.1
     python benchmarks/tune_controller.py --trials 20 --set k1_height_m_s=3.0 --set dwell_s=0.5
     python benchmarks/tune_controller.py --trials 10 --detector
+    python benchmarks/tune_controller.py --trials 40 --gain 0.55 --tau 1.5 --drift 0.1  # PX4-like
 
 Errors are taken after an ideal vertical descent from the handover (no drift once `l:` is sent,
 unless ``--drift-after-land``);
@@ -52,6 +53,8 @@ def main() -> int:
     parser.add_argument("--drift", type=float, default=0.0,
                         help="autopilot velocity drift sigma, m/s (the built-in vehicle: 0.1)")
     parser.add_argument("--tau", type=float, default=0.5, help="vehicle velocity lag, s")
+    parser.add_argument("--gain", type=float, default=1.0,
+                        help="share of a horizontal command the vehicle makes (PX4 SIH: 0.55)")
     parser.add_argument("--drift-after-land", action="store_true",
                         help="keep the drift during the autopilot's land (as PX4 on its estimate)")
     parser.add_argument("--detector", action="store_true",
@@ -70,13 +73,14 @@ def main() -> int:
         start = Pose.from_cli(rng.uniform(-alt / 3, alt / 3), rng.uniform(-alt / 2, alt / 2),
                               alt, rng.uniform(0, 360))
         flights.append(fly(start, measure, rng, config, drift_sigma_m_s=args.drift,
-                           tau_xy_s=args.tau, drift_after_land=args.drift_after_land))
+                           tau_xy_s=args.tau, gain_xy=args.gain,
+                           drift_after_land=args.drift_after_land))
     wall = time.perf_counter() - wall
     ok = [f for f in flights if f.landed]
     source = "detector" if args.detector else "ground truth"
     print(f"trials {len(flights)}  landed {len(ok)}  ({source}, "
           f"drift {args.drift} m/s{' also after l:' if args.drift_after_land else ''}, "
-          f"vehicle lag {args.tau} s)")
+          f"vehicle lag {args.tau} s, gain {args.gain})")
     if ok:
         def rmse(values: list[float]) -> float:
             return math.sqrt(float(np.mean(np.square(values))))

@@ -46,6 +46,9 @@ class LagVehicle:
     altitude_m: float
     yaw_rad: float
     tau_xy_s: float = 0.5
+    # Of a horizontal command, the share the vehicle makes: PX4 SIH makes about half of a
+    # small correction (docs/fidelity.md, the corrections experiment), ArduCopter all of it.
+    gain_xy: float = 1.0
     tau_z_s: float = 0.4
     tau_yaw_s: float = 0.3
     drift: "Drift | None" = None        # velocity the autopilot gets wrong
@@ -62,8 +65,8 @@ class LagVehicle:
         c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
         # Body setpoints are rotated by yaw only, as PX4 does in MAV_FRAME_BODY_NED.
         dn, de = self.drift.step(dt) if self.drift is not None else (0.0, 0.0)
-        want = np.array([c * cmd.vx_m_s - s * cmd.vy_m_s + dn, s * cmd.vx_m_s + c * cmd.vy_m_s + de,
-                         cmd.vz_m_s])
+        vx, vy = self.gain_xy * cmd.vx_m_s, self.gain_xy * cmd.vy_m_s
+        want = np.array([c * vx - s * vy + dn, s * vx + c * vy + de, cmd.vz_m_s])
         gains = np.array([1 - math.exp(-dt / self.tau_xy_s)] * 2
                          + [1 - math.exp(-dt / self.tau_z_s)])
         v_old = self.v_ned.copy()
@@ -132,12 +135,14 @@ class Flight:
 
 def fly(start: Pose, measure: Measure, rng: np.random.Generator,
         config: ControllerConfig = ControllerConfig(), sensors: Sensors = Sensors(),
-        drift_sigma_m_s: float = 0.0, tau_xy_s: float = 0.5, t_max_s: float = 60.0,
+        drift_sigma_m_s: float = 0.0, tau_xy_s: float = 0.5, gain_xy: float = 1.0,
+        t_max_s: float = 60.0,
         drift_after_land: bool = False,
         dt: float = FRAME_DT_S) -> Flight:
     """One landing from ``start`` (pad at the origin heading north)."""
     ctrl = LandingController(config)
     vehicle = LagVehicle(start.north_m, start.east_m, start.altitude_m, start.yaw_rad, tau_xy_s,
+                         gain_xy,
                          drift=Drift(rng, drift_sigma_m_s) if drift_sigma_m_s > 0 else None)
     mount = np.array([config.camera_forward_m, 0.0, config.camera_down_m])
     pending = ControlCommand(0.0, 0.0, 0.0, 0.0, False)
@@ -268,6 +273,17 @@ def test_lands_on_the_pad_from_across_the_start_distribution(index, camera):
     camera_h = flight.handover_altitude_m - cfg.camera_down_m
     assert 0.66 < camera_h <= cfg.land_altitude_m + cfg.land_zone_m, flight
     assert flight.handover_speed_m_s < 0.1, flight
+
+
+def test_lands_with_a_vehicle_that_makes_half_of_each_command(camera):
+    # PX4 SIH answers the small corrections of a landing with about half of each, late
+    # (docs/fidelity.md): the loop gain is half, and the same controller must still land.
+    flights = [fly(Pose.from_cli(*start), ground_truth(camera), np.random.default_rng(100 + i),
+                   gain_xy=0.55, tau_xy_s=0.7) for i, start in enumerate(STARTS)]
+    assert all(f.landed for f in flights), flights
+    assert max(f.error_m for f in flights) < 0.08, flights
+    assert max(f.time_s for f in flights) < 30.0, flights
+    assert max(f.handover_speed_m_s for f in flights) < 0.1, flights
 
 
 def test_lands_despite_the_autopilots_velocity_drift(camera):
