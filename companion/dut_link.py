@@ -300,10 +300,14 @@ class DutLink:
         is dead, the DUT then stays silent and the caller's wait ends in its timeout."""
         frame = VideoFrame(self._next_id, t_s, image)
         self._next_id += 1
+        if not self._owed():
+            self._quiet_since = time.monotonic()  # the DUT has a frame to answer from now on
+        # else its silence counts from when it last spoke: in real time a frame goes out every
+        # cycle, and restarting the count on each kept a lost answer from being resent for
+        # timeout_s (2 s, 25-35 watchdog trips a trial on real PX4 under `mild`)
         if not keep_older:
             self._unasked.clear()
         self._unasked.append((frame.frame_id, time.monotonic()))
-        self._quiet_since = time.monotonic()  # the DUT has a frame to answer from now on
         try:
             self._video.send(frame)
         except VideoError as exc:
@@ -321,12 +325,18 @@ class DutLink:
     def _garbled(self) -> int:
         return self._decoder.malformed + self._decoder.skipped_bytes
 
+    def _owed(self) -> bool:
+        """The DUT owes us something: a cycle of ours is open (we answered its a: and wait for
+        its f: or setpoints), or a frame we sent has not been asked for."""
+        return self._cycle is not None or bool(self._unasked)
+
     def _service(self, messages: list[DutMessage], altitude_m: float) -> list[DutReply]:
-        # A y: comes right behind its v:, and garbled input followed by silence means a lost
-        # request: either way, after retry_s of silence the DUT will not go on by itself. A
-        # DUT silent for timeout_s (real time: an answer of ours was lost) gets a nudge too.
+        # The DUT answers each of our answers at once and asks for a frame as it gets it; a y:
+        # comes right behind its v:. So silence for retry_s while it owes us something, or
+        # after garbled input, means a request or an answer was lost, and the DUT will not go
+        # on by itself. A DUT silent for timeout_s gets a nudge too.
         now = time.monotonic()
-        suspicious = self._velocity is not None or self._garbled() > self._garbled_at_last_message
+        suspicious = self._owed() or self._garbled() > self._garbled_at_last_message
         if not messages and self._running and (
                 self._resync
                 or (suspicious and now - self._quiet_since >= self.retry_s)

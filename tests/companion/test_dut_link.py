@@ -326,15 +326,31 @@ def test_a_garbled_reply_is_reported_and_the_next_frame_works(images, line: byte
     assert link.exchange(images[1], 0.1, ALTITUDE_M).frame_id == 1
 
 
-def test_a_garbled_answer_times_out_once_then_the_link_resyncs(images) -> None:
-    """Our altitude answer is garbled on its way: the DUT waits for one that never comes."""
+def test_a_garbled_answer_is_resent_after_retry_s_not_after_the_timeout(images) -> None:
+    """Our altitude answer is garbled on its way: the DUT waits for one that never comes, and
+    owes us frame 0's reply; retry_s of silence is enough to resend the answers."""
     twin = InProcessTwin(default_firmware(FrameMode.EVERY))
-    link = DutLink(Garble(twin, write=b"Am"), twin, retry_s=0.05, timeout_s=0.3)
+    link = DutLink(Garble(twin, write=b"Am"), twin, retry_s=0.05, timeout_s=5.0)
     link.start()
-    with pytest.raises(DutTimeoutError, match="frame 0"):
-        link.exchange(images[0], 0.0, ALTITUDE_M)
+    started = time.monotonic()
+    assert link.exchange(images[0], 0.0, ALTITUDE_M).frame_id == 0
+    assert time.monotonic() - started < 1.0 and link.nudges == 1
     assert link.exchange(images[1], 0.1, ALTITUDE_M).frame_id == 1
-    assert link.nudges == 1 and link.bad_messages >= 1   # frame 0's late reply was dropped
+
+
+def test_real_time_resends_a_lost_answer_though_frames_keep_coming(images) -> None:
+    """Real time sends a frame every cycle; the DUT's silence since it last spoke still counts,
+    so a lost answer is resent after retry_s, not after timeout_s."""
+    twin = InProcessTwin(default_firmware(FrameMode.LATEST))
+    link = DutLink(Garble(twin, write=b"Am"), twin, retry_s=0.1, timeout_s=5.0)
+    link.start()
+    replies = []
+    started = time.monotonic()
+    while not replies and time.monotonic() - started < 5.0:
+        replies += link.push(images[0], 0.0, ALTITUDE_M)    # a frame every 20 ms
+        replies += link.poll(ALTITUDE_M, timeout_s=0.02)
+    assert replies and time.monotonic() - started < 1.0, link.nudges
+    assert link.nudges == 1
 
 
 def test_real_time_resyncs_after_a_garbled_answer(images) -> None:
