@@ -4,7 +4,8 @@ Set ``HIL_LANDING_PX4`` to a PX4-Autopilot checkout with ``px4_sitl_default`` bu
 ``HIL_LANDING_ARDUPILOT`` to an ``arducopter`` SITL binary (docs/real_autopilots.md); without
 them these tests skip. Each autopilot flies one short campaign (``HIL_LANDING_REAL_TRIALS``,
 default 3, real time) shared by its tests; the last test holds it to the targets of the
-README's real-autopilot table.
+README's real-autopilot table. Run them with ``-n 0``: spread over workers, each worker would
+fly its own copy of a shared campaign, and the real-time SITLs would slow each other.
 """
 
 from __future__ import annotations
