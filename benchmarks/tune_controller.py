@@ -8,7 +8,7 @@ camera's ground truth, or with ``--detector`` the rendered frames through ``zynq
     python benchmarks/tune_controller.py --trials 100 --drift 0.1
     python benchmarks/tune_controller.py --trials 20 --set k1_height_m_s=3.0 --set dwell_s=0.5
     python benchmarks/tune_controller.py --trials 10 --detector
-    python benchmarks/tune_controller.py --trials 40 --gain 0.55 --tau 1.5 --drift 0.1  # PX4-like
+    python benchmarks/tune_controller.py --trials 40 --gain 0.55 --tau 1.5 --drift 0.1 --t-max 120
 
 Errors are taken after an ideal vertical descent from the handover (no drift once `l:` is sent,
 unless ``--drift-after-land``);
@@ -55,6 +55,8 @@ def main() -> int:
     parser.add_argument("--tau", type=float, default=0.5, help="vehicle velocity lag, s")
     parser.add_argument("--gain", type=float, default=1.0,
                         help="share of a horizontal command the vehicle makes (PX4 SIH: 0.55)")
+    parser.add_argument("--t-max", type=float, default=60.0,
+                        help="a landing not done by then is a timeout, s")
     parser.add_argument("--drift-after-land", action="store_true",
                         help="keep the drift during the autopilot's land (as PX4 on its estimate)")
     parser.add_argument("--detector", action="store_true",
@@ -73,7 +75,7 @@ def main() -> int:
         start = Pose.from_cli(rng.uniform(-alt / 3, alt / 3), rng.uniform(-alt / 2, alt / 2),
                               alt, rng.uniform(0, 360))
         flights.append(fly(start, measure, rng, config, drift_sigma_m_s=args.drift,
-                           tau_xy_s=args.tau, gain_xy=args.gain,
+                           tau_xy_s=args.tau, gain_xy=args.gain, t_max_s=args.t_max,
                            drift_after_land=args.drift_after_land))
     wall = time.perf_counter() - wall
     ok = [f for f in flights if f.landed]
@@ -92,6 +94,9 @@ def main() -> int:
         print(f"time s: mean {np.mean(times):.1f}  median {np.median(times):.1f}  max "
               f"{max(times):.1f}  min {min(times):.1f}  (align dwell done at mean "
               f"{np.mean([f.descent_start_s for f in ok]):.1f} s)")
+        counted = [f.time_s if f.landed else args.t_max for f in flights]
+        print(f"time s, timeouts counted at {args.t_max:g} s: mean {np.mean(counted):.1f}  "
+              f"p90 {np.percentile(counted, 90):.1f}")
         print(f"handover: altitude mean {np.mean([f.handover_altitude_m for f in ok]):.2f} m, "
               f"speed mean {np.mean([f.handover_speed_m_s for f in ok]):.3f} m/s")
     print(f"wall {wall:.1f} s for {len(flights)} trials (2 shared cores, other engineers' load)")
