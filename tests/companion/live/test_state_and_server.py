@@ -22,7 +22,9 @@ from companion.live import (
     parse_view_address,
 )
 from companion.live.messages import BEGIN, END, FRAME, PHASE, SAMPLE
+from companion.live.feed import overlay_jpeg
 from companion.live.server import LiveViewError
+from zynq.ps import MarkerDetector
 
 PAD = PadView(0.0, 0.0, 0.3, 0.86, 1.9)
 
@@ -133,23 +135,29 @@ def test_bad_view_addresses_are_refused(text):
 
 
 def test_the_feed_publishes_frames_with_the_overlay_and_the_latest_sample(pad_frame):
-    state = LiveState()
-    feed = LiveFeed(state, "9", PAD, rate_hz=10.0)
     image, altitude, sizes = pad_frame
-    deadline = time.monotonic() + 60  # the detector's first frame compiles it (numba)
-    i = 0
-    while state.frames_published < 3 and time.monotonic() < deadline:
+    overlay_jpeg(MarkerDetector(), image, altitude, sizes)  # the detector compiles (numba) first
+    state = LiveState()
+    rate_hz = 2.0  # slow beside the 5 ms cycles, so that even a loaded machine's tell apart
+    feed = LiveFeed(state, "9", PAD, rate_hz=rate_hz)
+    cycles = 0
+    start = time.monotonic()
+    while (cycles < 60 or state.frames_published < 3) and time.monotonic() < start + 30:
         state.snapshot(0)  # a page asks: the feed makes frames for it
-        feed.sample(sample(0.1 * i))
+        feed.sample(sample(0.1 * cycles))
         feed.frame(image, altitude, sizes)
         time.sleep(0.005)
-        i += 1
+        cycles += 1
+    elapsed_s = time.monotonic() - start
     feed.sample(sample(99.0))
     feed.close("success")
     shown = state.snapshot(0)
     assert shown["phase"] == "ended: success" and shown["samples"][-1]["t_s"] == 99.0
     assert state.frames_published >= 3
-    assert len(shown["samples"]) < i / 2  # at the feed's rate, not every cycle's sample
+    # at the feed's rate, not every cycle's sample: one a period, one a frame, one at the close
+    # (a bound in the elapsed time, so that a loaded machine's slow cycles cannot break it)
+    at_most = elapsed_s * rate_hz + 1 + state.frames_published + 1
+    assert len(shown["samples"]) <= at_most < cycles
     jpeg = cv2.imdecode(np.frombuffer(state.frame()[1], np.uint8), cv2.IMREAD_COLOR)
     assert jpeg.shape[1] == 640  # scaled for the page
     # the overlay's colours are there: the detector found the pad and drew its boxes
