@@ -21,8 +21,8 @@ from companion.live import (
     ViewMessage,
     parse_view_address,
 )
-from companion.live.messages import BEGIN, END, FRAME, PHASE, SAMPLE
 from companion.live.feed import overlay_jpeg
+from companion.live.messages import BEGIN, END, FRAME, PHASE, SAMPLE
 from companion.live.server import LiveViewError
 from zynq.ps import MarkerDetector
 
