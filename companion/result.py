@@ -15,6 +15,7 @@ TIMEOUT = "timeout"
 GEOFENCE = "geofence"
 CRASH = "crash"
 LINK_LOST = "link_lost"
+OFF_PAD = "off_pad"  # landed and disarmed, but outside the pad's ring: not a landing on the pad
 
 
 @dataclass(frozen=True, slots=True)

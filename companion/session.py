@@ -21,8 +21,8 @@ from companion.dut_link import DutLinkError, DutReply, DutTimeoutError
 from companion.faults import parse_faults
 from companion.fc import FlightControllerError, LandedState, Telemetry
 from companion.live import LiveFeed, LiveSample, PadView, ViewSink
-from companion.result import (CRASH, FAILURE, GEOFENCE, LINK_LOST, PAD_LOST, SUCCESS, TIMEOUT,
-                              LandingResult, TrajectorySample)
+from companion.result import (CRASH, FAILURE, GEOFENCE, LINK_LOST, OFF_PAD, PAD_LOST, SUCCESS,
+                              TIMEOUT, LandingResult, TrajectorySample)
 from companion.rig import Rig, RigConfig, RigStartError, open_rig
 from companion.safety import (SafetyConfig, Setpoint, SetpointWatchdog, WatchdogState, clamp,
                               geofence_violation)
@@ -400,6 +400,11 @@ class LandingSession:
             result.estimate_error = self._pad_error(estimate)
         if rig.vehicle is not None and rig.vehicle.touchdown_speed_mps > self.config.crash_speed_m_s:
             result.reason = CRASH
+            return
+        off_centre_m = math.hypot(result.error_x_m, result.error_y_m)
+        if off_centre_m > rig.camera.world.params.marker.ring_outer_radius_m:
+            result.reason = OFF_PAD  # down and safe, but not on the pad: not a success
+            self._phase(f"landed off the pad, {off_centre_m:.2f} m from its centre")
             return
         result.outcome = SUCCESS
         self._phase(f"landed: error x={result.error_x_m:+.3f} m y={result.error_y_m:+.3f} m "

@@ -4,11 +4,12 @@ each leaves the vehicle landed and disarmed, with the reason in the result."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import pytest
 
 from companion.campaign.starts import StartPose
-from companion.result import CRASH, GEOFENCE, PAD_LOST, TIMEOUT
+from companion.result import CRASH, GEOFENCE, OFF_PAD, PAD_LOST, TIMEOUT
 from companion.rig import RigConfig
 from companion.safety import SafetyConfig
 from companion.session import SessionConfig, fly_trial
@@ -56,6 +57,29 @@ def test_touchdown_too_fast_is_a_crash():
     assert result.outcome == "failure" and result.reason == CRASH
     assert vehicle.landed and not vehicle.armed and result.ended_on_ground is True
     assert result.error_x_m is not None           # where it came down is still measured
+
+
+def test_a_touchdown_outside_the_ring_is_off_the_pad_not_a_success():
+    """A squall in the blind last metre (after `l:`) blows the vehicle off the pad: it lands and
+    disarms, but a landing beside the pad is not a landing on it."""
+    rigs = []
+
+    def squall_after_handover(rig) -> None:
+        rigs.append(rig)
+        send = rig.fc.send_velocity_body
+
+        def send_then_blow(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s=0.0):
+            if (forward_m_s, right_m_s, down_m_s) == (0.0, 0.0, SessionConfig().final_descent_m_s):
+                rig.vehicle.params = replace(rig.vehicle.params, wind_ned_mps=(0.0, 10.0, 0.0))
+            return send(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s)
+
+        rig.fc.send_velocity_body = send_then_blow
+
+    result = fly_trial(RigConfig(), START, seed=8, session=SessionConfig(),
+                       on_rig=squall_after_handover)
+    assert_ended_safely(result, rigs[0].vehicle, OFF_PAD)
+    assert result.handover_error is not None and abs(result.handover_error[1]) < 0.1
+    assert math.hypot(result.error_x_m, result.error_y_m) > 0.86  # the ring's outer radius
 
 
 def test_refused_hold_falls_back_to_the_fail_safe_which_lands():
