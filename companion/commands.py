@@ -91,6 +91,7 @@ def _add_rig_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _rig_config(args: argparse.Namespace):
+    from companion.faults import parse_faults
     from companion.rig import RigConfig
 
     launch, path = ("px4", args.px4) if args.px4 else (
@@ -101,7 +102,8 @@ def _rig_config(args: argparse.Namespace):
                      drift_m_s=args.drift, estimator=args.estimator, launch=launch, launch_path=path,
                      speed_factor=args.speed_factor, camera=args.camera,
                      signing_key=args.signing_key,
-                     i_understand_this_flies=args.i_understand_this_flies, faults=args.faults,
+                     i_understand_this_flies=args.i_understand_this_flies,
+                     faults=",".join(parse_faults(args.faults)),
                      pace=args.pace)
 
 
@@ -316,13 +318,15 @@ def _run_faults(args: argparse.Namespace) -> int:
 
 
 def _fault_profiles(text: str) -> str:
-    """``--faults``: the profiles, combinations expanded, as RigConfig keeps them."""
+    """``--faults``: checked, kept as given (a fault matrix gives ``mild`` a row of its own);
+    ``_rig_config`` expands the combinations, as RigConfig keeps them."""
     from companion.faults import FaultSpecError, parse_faults
 
     try:
-        return ",".join(parse_faults(text))
+        parse_faults(text)
     except FaultSpecError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+    return ",".join(word.strip() for word in text.split(",") if word.strip())
 
 
 def _positive_int(text: str) -> int:

@@ -111,19 +111,20 @@ def test_the_fault_matrix_has_a_row_for_every_profile_the_rig_can_take():
 @pytest.mark.slow
 def test_fault_matrix_runs_the_profiles_and_writes_one_table(tmp_path, capsys):
     out = tmp_path / "matrix"
-    assert main(["campaign", "--fault-matrix", "--faults", "serial-noise,frame-drops",
+    # a combination named in --faults is a row of its own, not its profiles' rows
+    assert main(["campaign", "--fault-matrix", "--faults", "serial-noise,mild",
                  "--trials", "1", "--workers", "1", "--seed", "4", "--out", str(out)]) == 0
     rows = json.loads((out / "fault_matrix.json").read_text())
-    assert [r["profile"] for r in rows] == ["none", "serial-noise", "frame-drops"]
+    assert [r["profile"] for r in rows] == ["none", "serial-noise", "mild"]
     assert all((out / r["profile"] / "trials.csv").exists() for r in rows)
     table = (out / "fault_matrix.md").read_text()
-    assert table.count("\n") == len(rows) + 2 and "| frame-drops | " in table
+    assert table.count("\n") == len(rows) + 2 and "| mild | " in table
     for row in rows:
         assert row["safe_ends"] == row["trials"] == 1, row     # nothing flew on
     # a second run without --resume refuses the folder; with it, nothing is flown again
-    assert main(["campaign", "--fault-matrix", "--faults", "serial-noise,frame-drops",
+    assert main(["campaign", "--fault-matrix", "--faults", "serial-noise,mild",
                  "--trials", "1", "--out", str(out)]) == 2
-    assert main(["campaign", "--fault-matrix", "--faults", "serial-noise,frame-drops",
+    assert main(["campaign", "--fault-matrix", "--faults", "serial-noise,mild",
                  "--resume", "--out", str(out)]) == 0
     assert json.loads((out / "fault_matrix.json").read_text()) == rows
     # a profile this rig cannot take, asked for by name: a one-line error, nothing flown
