@@ -15,11 +15,15 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from companion.campaign.starts import StartPose
 from companion.clock import LockstepClock
 from companion.dut_link import DutLinkError, DutReply, DutTimeoutError
 from companion.faults import parse_faults
 from companion.fc import FlightControllerError, LandedState, Telemetry
+from companion.gimbal import DEADBAND_DEG, ElectronicGimbal
+from companion.ground_flow import GroundFlow
 from companion.live import LiveFeed, LiveSample, PadView, ViewSink
 from companion.result import (CRASH, FAILURE, GEOFENCE, LINK_LOST, OFF_PAD, PAD_LOST, SUCCESS,
                               TIMEOUT, LandingResult, TrajectorySample)
@@ -60,6 +64,12 @@ class SessionConfig:
     retrigger_after_s: float = 1.0   # a DUT silent this long (the watchdog holding the
     retrigger_every_s: float = 1.0   # vehicle) gets T111 again, at most this often
     retrigger_timeout_s: float = 0.3  # wall wait for its t:1 (before the watchdog's abort)
+    # Frames turned level by the autopilot's attitude beyond this tilt (companion/gimbal.py);
+    # None: the DUT gets the body-fixed camera's frames as they are.
+    gimbal_deadband_deg: float | None = DEADBAND_DEG
+    # The camera measures the true motion for the client's velocity-bias correction
+    # (companion/ground_flow.py); False: the autopilot's position estimate alone.
+    measure_ground_velocity: bool = True
 
 
 def dut_altitude_m(telemetry: Telemetry | None, pose: Pose, rangefinder: Rangefinder,
@@ -122,6 +132,10 @@ class LandingSession:
         self._t0 = 0.0
         self._trigger_s = 0.0
         self._stage = ALIGN  # the DUT's, as its setpoints show it (for the live view)
+        self._gimbal = (None if config.gimbal_deadband_deg is None
+                        else ElectronicGimbal(rig.camera.params, config.gimbal_deadband_deg))
+        self._ground_flow = GroundFlow(rig.camera.params) if config.measure_ground_velocity \
+            else None
 
     def _phase(self, text: str) -> None:
         """A step of the trial, for the progress line and the live view."""
@@ -336,6 +350,8 @@ class LandingSession:
                 self._result.telemetry_age_ms.append(age_s * 1e3)
             view = rig.faults.camera_pose(pose, now)
             frame = rig.camera.render_gray(view)
+        self._measure_ground_velocity(frame, now)
+        frame = self._levelled(frame)
         if self._view is not None or rig.recording is not None:
             sizes = rig.dut.figures_for(altitude)  # what `f:` is answered with
             if self._view is not None:
@@ -360,6 +376,25 @@ class LandingSession:
             return None
         self._dut_silent = False
         return reply
+
+    def _measure_ground_velocity(self, frame: np.ndarray, now: float) -> None:
+        """The true motion, from this frame and one of 0.2 s before, for the client's
+        velocity-bias correction (companion/ground_flow.py)."""
+        attitude = self.rig.fc.telemetry.pose
+        if self._ground_flow is None or attitude is None:
+            return
+        measured = self._ground_flow.update(now, frame, attitude.roll_rad, attitude.pitch_rad,
+                                            attitude.yaw_rad, self._altitude_m)
+        if measured is not None:
+            self.rig.fc.observe_ground_velocity(measured)
+
+    def _levelled(self, frame: np.ndarray) -> np.ndarray:
+        """The frame as a level camera would see it, by the autopilot's attitude estimate (what
+        a companion on a real vehicle has), beyond the gimbal's dead band."""
+        attitude = self.rig.fc.telemetry.pose
+        if self._gimbal is None or attitude is None:
+            return frame
+        return self._gimbal.level(frame, attitude.roll_rad, attitude.pitch_rad)
 
     def _poll_dut(self, altitude_m: float) -> DutReply | None:
         """Real time, no frame this cycle: answer what the DUT asks, take what it sent."""

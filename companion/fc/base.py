@@ -15,6 +15,7 @@ from collections.abc import Callable
 from types import TracebackType
 
 from companion.clock import Clock
+from companion.fc.bias import GroundVelocity, VelocityBiasObserver
 from companion.fc.errors import CommandRejected, FlightControllerTimeout
 from companion.fc.telemetry import LandedState, Telemetry
 
@@ -41,6 +42,8 @@ class FlightController(ABC):
             raise ValueError(f"poll_interval_s must be > 0, got {poll_interval_s}")
         self.clock = clock
         self.poll_interval_s = poll_interval_s
+        # the autopilot's velocity-estimate error, added to setpoints (companion/fc/bias.py)
+        self._bias = VelocityBiasObserver()
 
     @property
     @abstractmethod
@@ -56,6 +59,15 @@ class FlightController(ABC):
     @abstractmethod
     def local_port(self) -> int | None:
         """The local UDP port of a udpin:// or udpout:// link, None for TCP and serial."""
+
+    def observe_ground_velocity(self, measured: GroundVelocity) -> None:
+        """The vehicle's true velocity, as the companion's camera measured it: the velocity-bias
+        correction takes it over the autopilot's position estimate (companion/fc/bias.py)."""
+        self._bias.update_ground_velocity(measured)
+        self._share_ground_velocity(measured)
+
+    def _share_ground_velocity(self, measured: GroundVelocity) -> None:
+        """Pass the camera's measurement on to an autopilot that fuses it (pymavlink: PX4)."""
 
     def record_mavlink(self, sink: Callable[[bytes], None] | None) -> bool:
         """Show every MAVLink packet sent and received to ``sink`` (None: stop); False when

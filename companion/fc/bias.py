@@ -8,17 +8,41 @@ so the error is about ``v_estimate - d(p_estimate)/dt``; the client adds that to
 setpoint it streams, so the vehicle moves as the DUT asked. An autopilot whose estimate is
 consistent (ArduPilot SITL, the built-in vehicle by default) reads about zero here, and nothing
 changes. The estimate is low-passed and bounded: a GNSS jump nudges it, never flings it.
+
+The position estimate wanders too (on PX4 SIH at H_L 0.12-0.23 m rms), so where the companion
+measures the true motion itself, from the downward camera (companion/ground_flow.py), that
+measurement takes the horizontal place of the position's: :meth:`update_ground_velocity`. The
+last one stands for ``GROUND_HOLD_S`` after the camera stops seeing the ground (the blind last
+metre after `l:`), then the position estimate takes over again.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
+from dataclasses import dataclass
 
 from companion.fc.telemetry import Telemetry
 
 TIME_CONSTANT_S = 0.5   # low-pass of the error (its correlation is seconds)
 LIMIT_M_S = 1.0         # at most this much correction per axis (PX4 SIH: up to 0.6 seen)
 _MAX_GAP_S = 0.5        # position samples further apart than this restart the estimate
+GROUND_HOLD_S = 3.0     # a camera measurement stands this long over the position estimate's
+_ESTIMATES_KEPT = 200   # velocity estimates kept to average over a camera measurement's span
+
+
+@dataclass(frozen=True, slots=True)
+class GroundVelocity:
+    """The vehicle's true mean horizontal velocity (NED, m/s) from ``from_s`` to ``to_s``
+    (clock times), as the companion's camera measured it; ``height_m``: of the centre of mass
+    above the ground meanwhile; ``quality``: 0 (none) to 1 (a sharp match)."""
+
+    from_s: float
+    to_s: float
+    north_m_s: float
+    east_m_s: float
+    height_m: float = math.nan
+    quality: float = 1.0
 
 
 class VelocityBiasObserver:
@@ -37,6 +61,8 @@ class VelocityBiasObserver:
         self.bias_ned = (0.0, 0.0, 0.0)
         self._last: tuple[float, tuple[float, float, float], tuple[float, float, float]] | None \
             = None
+        self._estimates: deque[tuple[float, float, float]] = deque(maxlen=_ESTIMATES_KEPT)
+        self._ground_until_s = -math.inf
 
     def update(self, telemetry: Telemetry) -> None:
         """Take the newest position sample, if there is one since the last call."""
@@ -47,6 +73,7 @@ class VelocityBiasObserver:
             return  # no new sample since the last call
         position = (pose.north_m, pose.east_m, pose.down_m)
         last, self._last = self._last, (t, position, velocity)
+        self._estimates.append((t, velocity[0], velocity[1]))
         if last is None:
             return
         dt = t - last[0]
@@ -54,9 +81,29 @@ class VelocityBiasObserver:
             return
         gain = dt / (self._tau + dt)
         # the mean velocity estimate over the interval against the displacement it saw
-        self.bias_ned = tuple(
+        bias = tuple(
             _clamp(b + gain * ((v + v0) / 2.0 - (p - p0) / dt - b), self._limit)
             for b, v, v0, p, p0 in zip(self.bias_ned, velocity, last[2], position, last[1]))
+        if t < self._ground_until_s:  # the camera's measurement holds the horizontal part
+            bias = (self.bias_ned[0], self.bias_ned[1], bias[2])
+        self.bias_ned = bias
+
+    def update_ground_velocity(self, measured: GroundVelocity) -> None:
+        """The true motion, measured by the camera: the velocity estimates received over its
+        span against it, in place of the position estimate's motion (horizontally)."""
+        inside = [(vn, ve) for t, vn, ve in self._estimates
+                  if measured.from_s <= t <= measured.to_s]
+        span = measured.to_s - measured.from_s
+        if not inside or not span > 0:
+            return
+        mean_north = sum(v[0] for v in inside) / len(inside)
+        mean_east = sum(v[1] for v in inside) / len(inside)
+        gain = span / (self._tau + span)
+        bn, be, bd = self.bias_ned
+        self.bias_ned = (_clamp(bn + gain * (mean_north - measured.north_m_s - bn), self._limit),
+                         _clamp(be + gain * (mean_east - measured.east_m_s - be), self._limit),
+                         bd)
+        self._ground_until_s = measured.to_s + GROUND_HOLD_S
 
     def body(self, yaw_rad: float) -> tuple[float, float, float]:
         """The correction in the body frame (forward, right, down) at heading ``yaw_rad``."""

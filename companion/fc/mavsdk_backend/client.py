@@ -40,7 +40,6 @@ from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 from companion.clock import Clock
 from companion.fc.base import GROUND_TRUTH_RATE_HZ, TRACE, FlightController
-from companion.fc.bias import VelocityBiasObserver
 from companion.fc.errors import (FlightControllerConnectionError, FlightControllerError,
                                  FlightControllerTimeout, ModeChangeError, NotConnectedError)
 from companion.fc.ground_truth import GROUND_TRUTH_MESSAGES
@@ -121,7 +120,6 @@ class MavsdkFlightController(FlightController):
         self._fail_safe_action = fail_safe_action
 
         self._compensate = compensate_velocity_bias
-        self._bias = VelocityBiasObserver()
         self._personality: Personality | None = None
         self._feed: TelemetryFeed | None = None
         self._action: ActionAsync | None = None

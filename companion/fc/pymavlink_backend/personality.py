@@ -33,6 +33,9 @@ class Personality(ABC):
     land_mode: str
     body_velocity_frame: int
     needs_stream_requests: bool  # ArduPilot sends only HEARTBEAT until asked
+    # OPTICAL_FLOW_RAD is fused as it comes (PX4: EKF2_OF_CTRL 1 by default; ArduPilot only
+    # with FLOW_TYPE 5)
+    fuses_optical_flow: bool
     hold_by_position_target: bool  # hold = offboard mode + a position target at the current pose
     arm_mode: str | None  # mode to be in before arming (ArduPilot takes off from GUIDED)
 
@@ -58,6 +61,7 @@ class Px4(Personality):
     land_mode = "AUTO.LAND"
     body_velocity_frame = mavlink.MAV_FRAME_BODY_NED
     needs_stream_requests = False
+    fuses_optical_flow = True
     hold_by_position_target = False
     arm_mode = None
 
@@ -93,6 +97,7 @@ class ArduCopter(Personality):
     land_mode = "LAND"
     body_velocity_frame = mavlink.MAV_FRAME_BODY_OFFSET_NED
     needs_stream_requests = True
+    fuses_optical_flow = False
     hold_by_position_target = True
     arm_mode = "GUIDED"
 

@@ -8,7 +8,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 from vehicle_flight import fly_for
 
-from companion.fc.bias import LIMIT_M_S, VelocityBiasObserver
+from companion.fc.bias import (GROUND_HOLD_S, LIMIT_M_S, GroundVelocity,
+                               VelocityBiasObserver)
 from companion.fc.telemetry import Telemetry
 from sitl.pose import Pose
 
@@ -55,6 +56,49 @@ def test_a_gap_in_the_positions_is_not_read_as_a_velocity() -> None:
     assert observer.bias_ned == (0.0, 0.0, 0.0)
 
 
+def _hover_with_a_wandering_position(observer: VelocityBiasObserver, error, seconds: float,
+                                     camera: bool, t0: float = 0.0, dt: float = 1 / 30
+                                     ) -> list[tuple[float, float]]:
+    """Hovering (truly still) on an estimate whose velocity is off by ``error`` (north, east)
+    and whose position wanders 0.15 m at 0.5 rad/s, as PX4 SIH's at H_L; with ``camera``, a
+    ground velocity (the truth: zero) every 0.2 s. Returns the observer's (north, east) error."""
+    errors, last_camera = [], t0
+    for i in range(round(seconds / dt)):
+        t = t0 + i * dt
+        wander = 0.15 * math.sin(0.5 * t)
+        observer.update(_telemetry(t, (wander, -wander, 0.0), (error[0], error[1], 0.0)))
+        if camera and t - last_camera >= 0.2:
+            observer.update_ground_velocity(GroundVelocity(last_camera, t, 0.0, 0.0))
+            last_camera = t
+        errors.append((observer.bias_ned[0] - error[0], observer.bias_ned[1] - error[1]))
+    return errors
+
+
+def test_the_camera_s_ground_velocity_takes_over_from_a_wandering_position() -> None:
+    def worst(camera: bool) -> float:
+        settled = _hover_with_a_wandering_position(VelocityBiasObserver(), (0.3, -0.2), 20.0,
+                                                   camera)[90:]
+        return max(max(abs(n), abs(e)) for n, e in settled)
+
+    # the position's wander reads as 0.075 m/s of velocity error; the camera sees none
+    assert worst(camera=False) > 0.06
+    assert worst(camera=True) < 0.01
+
+
+def test_a_camera_measurement_holds_for_a_while_then_the_position_takes_over_again() -> None:
+    observer = VelocityBiasObserver()
+    _hover_with_a_wandering_position(observer, (0.3, -0.2), 5.0, camera=True)
+    held = observer.bias_ned
+    # the camera stops (the blind last metre): its estimate stands, unmoved by the wander ...
+    _hover_with_a_wandering_position(observer, (0.3, -0.2), GROUND_HOLD_S - 0.5, camera=False,
+                                     t0=5.0)
+    assert observer.bias_ned[:2] == held[:2]
+    # ... and after GROUND_HOLD_S the position's reading moves it again
+    errors = _hover_with_a_wandering_position(observer, (0.3, -0.2), 3.0, camera=False,
+                                              t0=5.0 + GROUND_HOLD_S)
+    assert observer.bias_ned[:2] != held[:2] and max(abs(n) for n, _ in errors) > 0.01
+
+
 def _streamed_with_a_biased_autopilot(fc, peer) -> tuple[float, float]:
     """The autopilot reports 0.3 m/s east while its position stands still (its velocity is
     off); what north/east velocity does the client stream for 1 m/s forward, facing north?"""
@@ -76,3 +120,34 @@ def test_the_client_adds_it_to_what_it_streams(scripted) -> None:
 def test_the_fidelity_recorder_can_leave_it_out(scripted) -> None:
     fc, peer = scripted(compensate_velocity_bias=False)
     assert _streamed_with_a_biased_autopilot(fc, peer) == pytest.approx((1.0, 0.0), abs=1e-6)
+
+
+def _share_a_ground_velocity(fc, peer) -> list:
+    """Facing east at 2 m, the camera measures 0.2 m/s north and 0.1 m/s east over 0.2 s."""
+    for i in range(30):
+        peer.mav.local_position_ned_send(i * 33, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0)
+        peer.mav.attitude_send(i * 33, 0.0, 0.0, math.pi / 2, 0.0, 0.0, 0.0)
+        fly_for(fc, 1 / 30)
+    fc.observe_ground_velocity(GroundVelocity(0.8, 1.0, 0.2, 0.1, height_m=2.0, quality=0.9))
+    fly_for(fc, 0.1)
+    return [m for _, m in peer.messages("OPTICAL_FLOW_RAD") if m.quality > 0]
+
+
+def test_px4_is_told_the_camera_s_ground_velocity_as_optical_flow(scripted) -> None:
+    fc, peer = scripted()
+    # before arming, the sensor announces itself (PX4 takes new sensors only while disarmed)
+    fly_for(fc, 1.5)
+    assert [m.quality for _, m in peer.messages("OPTICAL_FLOW_RAD")][:1] == [0]
+    flow, = _share_a_ground_velocity(fc, peer)
+    # facing east: 0.1 m/s forward, 0.2 m/s to the left; PX4 reads forward = h * flow_y / dt
+    # and right = -h * flow_x / dt
+    assert flow.integration_time_us == 200_000 and flow.quality == round(0.9 * 255)
+    assert flow.integrated_y == pytest.approx(0.1 * 0.2 / 2.0, abs=1e-6)
+    assert flow.integrated_x == pytest.approx(0.2 * 0.2 / 2.0, abs=1e-6)
+    assert (flow.integrated_xgyro, flow.integrated_ygyro, flow.integrated_zgyro) == (0, 0, 0)
+
+
+def test_ardupilot_is_not_told_it(scripted) -> None:
+    fc, peer = scripted(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, custom_mode=5)
+    assert _share_a_ground_velocity(fc, peer) == []
+    assert peer.messages("OPTICAL_FLOW_RAD") == []
