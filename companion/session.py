@@ -9,9 +9,11 @@ exception, Ctrl-C, a dead link), the vehicle is left holding or landing, never f
 
 from __future__ import annotations
 
+import bisect
 import logging
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -40,6 +42,7 @@ log = logging.getLogger(__name__)
 Progress = Callable[[str], None]
 DISTANCE_FRESH_S = 0.5  # a DISTANCE_SENSOR older than this: the autopilot stopped publishing it
 DESCENDING_M_S = 0.1  # a setpoint down faster than this: the DUT is in its descent stage
+ATTITUDES_KEPT = 250  # the autopilot's attitudes kept to match a delayed frame (seconds' worth)
 WARM_HEIGHTS_M = (8.0, 6.0, 4.5, 3.2, 2.4, 1.8, 1.4, 1.1, 0.9, 0.7)  # of the world warm-up
 
 
@@ -136,6 +139,7 @@ class LandingSession:
                         else ElectronicGimbal(rig.camera.params, config.gimbal_deadband_deg))
         self._ground_flow = GroundFlow(rig.camera.params) if config.measure_ground_velocity \
             else None
+        self._attitudes: deque[tuple[float, Pose]] = deque(maxlen=ATTITUDES_KEPT)
 
     def _phase(self, text: str) -> None:
         """A step of the trial, for the progress line and the live view."""
@@ -350,8 +354,13 @@ class LandingSession:
                 self._result.telemetry_age_ms.append(age_s * 1e3)
             view = rig.faults.camera_pose(pose, now)
             frame = rig.camera.render_gray(view)
-        self._measure_ground_velocity(frame, now)
-        frame = self._levelled(frame)
+        # the attitude the frame was taken at: a video path's delay (a capture card's buffer,
+        # the video-latency fault) leaves the newest attitude that much too new
+        taken_s = now - rig.faults.video_delay_s
+        attitude = self._attitude_at(taken_s)
+        if attitude is not None:
+            self._measure_ground_velocity(frame, taken_s, attitude)
+            frame = self._levelled(frame, attitude)
         if self._view is not None or rig.recording is not None:
             sizes = rig.dut.figures_for(altitude)  # what `f:` is answered with
             if self._view is not None:
@@ -377,22 +386,35 @@ class LandingSession:
         self._dut_silent = False
         return reply
 
-    def _measure_ground_velocity(self, frame: np.ndarray, now: float) -> None:
+    def _attitude_at(self, t_s: float) -> Pose | None:
+        """The autopilot's attitude (in a pose) as it was at ``t_s``: the newest received by
+        then, from a few seconds of them."""
+        telemetry = self.rig.fc.telemetry
+        stamp, pose = telemetry.attitude_time_s, telemetry.pose
+        history = self._attitudes
+        if pose is not None and stamp is not None and (not history or history[-1][0] < stamp):
+            history.append((stamp, pose))
+        if not history:
+            return None
+        at = bisect.bisect_right(history, t_s, key=lambda entry: entry[0])
+        return history[max(at - 1, 0)][1]
+
+    def _measure_ground_velocity(self, frame: np.ndarray, taken_s: float,
+                                 attitude: Pose) -> None:
         """The true motion, from this frame and one of 0.2 s before, for the client's
         velocity-bias correction (companion/ground_flow.py)."""
-        attitude = self.rig.fc.telemetry.pose
-        if self._ground_flow is None or attitude is None:
+        if self._ground_flow is None:
             return
-        measured = self._ground_flow.update(now, frame, attitude.roll_rad, attitude.pitch_rad,
-                                            attitude.yaw_rad, self._altitude_m)
+        measured = self._ground_flow.update(taken_s, frame, attitude.roll_rad,
+                                            attitude.pitch_rad, attitude.yaw_rad,
+                                            self._altitude_m)
         if measured is not None:
             self.rig.fc.observe_ground_velocity(measured)
 
-    def _levelled(self, frame: np.ndarray) -> np.ndarray:
+    def _levelled(self, frame: np.ndarray, attitude: Pose) -> np.ndarray:
         """The frame as a level camera would see it, by the autopilot's attitude estimate (what
         a companion on a real vehicle has), beyond the gimbal's dead band."""
-        attitude = self.rig.fc.telemetry.pose
-        if self._gimbal is None or attitude is None:
+        if self._gimbal is None:
             return frame
         return self._gimbal.level(frame, attitude.roll_rad, attitude.pitch_rad)
 

@@ -158,12 +158,12 @@ class VideoDelay:
     until the delay has passed)."""
 
     def __init__(self, counts: FaultCounts, delay_s: float = 0.1) -> None:
-        self._counts, self._delay_s = counts, delay_s
+        self._counts, self.delay_s = counts, delay_s
         self._poses: deque[tuple[float, Pose]] = deque()
 
     def pose(self, pose: Pose, now: float) -> Pose:
         self._poses.append((now, pose))
-        while len(self._poses) > 1 and self._poses[1][0] <= now - self._delay_s:
+        while len(self._poses) > 1 and self._poses[1][0] <= now - self.delay_s:
             self._poses.popleft()
         self._counts.frames_delayed += 1
         return self._poses[0][1]

@@ -112,6 +112,11 @@ class TrialFaults:
         """Whether this cycle's frame never reaches the DUT."""
         return self._frames is not None and self._frames.drop()
 
+    @property
+    def video_delay_s(self) -> float:
+        """How old a frame is when it reaches the DUT (what a capture card's buffer adds)."""
+        return 0.0 if self._video is None else self._video.delay_s
+
     def camera_pose(self, pose: Pose, now: float) -> Pose:
         """The pose the frame that reaches the DUT now was taken at."""
         return pose if self._video is None else self._video.pose(pose, now)

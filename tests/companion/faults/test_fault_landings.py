@@ -43,7 +43,11 @@ def flown(profile: str) -> LandingResult:
 def test_lands_under_each_profile_and_counts_what_it_injected(profile):
     result = flown(profile)
     assert result.succeeded, result.reason
-    assert abs(result.error_x_m) < 0.1 and abs(result.error_y_m) < 0.1
+    # one landing: handed over inside the land window (it relaxes to 0.10 m), down a few
+    # centimetres further (the blind last metre); the profile's RMSE over a campaign is the
+    # target (docs/faults.md)
+    assert max(abs(e) for e in result.handover_error[:2]) < 0.1
+    assert abs(result.error_x_m) < 0.15 and abs(result.error_y_m) < 0.15
     assert result.faults == profile and result.fault_counts[EVIDENCE[profile]] > 0
     others = {v for k, v in EVIDENCE.items() if k != profile} - {EVIDENCE[profile]}
     assert all(result.fault_counts[name] == 0 for name in others)
