@@ -27,6 +27,12 @@ from sitl.pose import rotation_from_euler
 DEADBAND_DEG = 2.0
 
 
+def level_camera_rotation(rotation_world_from_body: np.ndarray) -> np.ndarray:
+    """Rays of the body-fixed camera -> rays of a camera hung level facing north (a rotation
+    with yaw 0: a level camera with the body's own heading)."""
+    return R_BODY_FROM_CAMERA.T @ rotation_world_from_body @ R_BODY_FROM_CAMERA
+
+
 class ElectronicGimbal:
     def __init__(self, camera: CameraParams, deadband_deg: float = DEADBAND_DEG) -> None:
         if not (math.isfinite(deadband_deg) and deadband_deg >= 0.0):
@@ -46,9 +52,8 @@ class ElectronicGimbal:
 
     def homography(self, roll_rad: float, pitch_rad: float) -> np.ndarray:
         """Pixels of the tilted camera -> pixels of a camera hung level (same heading)."""
-        tilt = rotation_from_euler(roll_rad, pitch_rad, 0.0)
-        rotation = R_BODY_FROM_CAMERA.T @ tilt @ R_BODY_FROM_CAMERA
-        return self._k @ rotation @ self._k_inv
+        return self._k @ level_camera_rotation(rotation_from_euler(roll_rad, pitch_rad, 0.0)) \
+            @ self._k_inv
 
     def level(self, image: np.ndarray, roll_rad: float, pitch_rad: float) -> np.ndarray:
         """``image`` as a level camera would have seen it (itself within the dead band)."""

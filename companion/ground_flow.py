@@ -18,7 +18,8 @@ import cv2
 import numpy as np
 
 from companion.fc.bias import GroundVelocity
-from sitl.camera import R_BODY_FROM_CAMERA, CameraParams
+from companion.gimbal import level_camera_rotation
+from sitl.camera import CameraParams
 from sitl.pose import rotation_from_euler
 
 SMALL_WIDTH_PX = 320   # frames are shrunk to this width first (cheap, and enough texture)
@@ -78,7 +79,7 @@ class GroundFlow:
     def _canvas(self, small: np.ndarray, rotation_world_from_body: np.ndarray,
                 zoom: float) -> np.ndarray:
         """``small`` seen by a level camera facing north, its focal length times ``zoom``."""
-        level = R_BODY_FROM_CAMERA.T @ rotation_world_from_body @ R_BODY_FROM_CAMERA
+        level = level_camera_rotation(rotation_world_from_body)  # facing north
         k_canvas = self._k_canvas.copy()
         k_canvas[:2, :2] *= zoom
         homography = k_canvas @ level @ self._k_inv
