@@ -25,7 +25,8 @@ HOVER_BELOW_M = 1.3  # centre of mass, metres: at H_L (0.9 m camera height) and 
 
 
 def command_share(folder: Path) -> str:
-    rows = list(csv.DictReader(open(folder / "frames.csv")))
+    with open(folder / "frames.csv", newline="") as frames:
+        rows = list(csv.DictReader(frames))
     f = {k: np.array([float(r[k]) for r in rows])
          for k in ("t_s", "north_m", "east_m", "down_m", "yaw_rad")}
     setpoints, land_s = _setpoints(folder)
