@@ -17,6 +17,7 @@ EXIT_FAILED_LANDING = 1
 def register(subparsers: argparse._SubParsersAction) -> None:
     _register_land(subparsers)
     _register_campaign(subparsers)
+    _register_sweep(subparsers)
     _register_report(subparsers)
     _register_faults(subparsers)
 
@@ -193,13 +194,12 @@ def _register_campaign(subparsers: argparse._SubParsersAction) -> None:
                         help="campaign seed (default 0; with --resume, the campaign's own)")
     parser.add_argument("--out", type=Path, default=Path("campaign"),
                         help="output folder (default ./campaign); never overwritten silently")
-    parser.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
-                        help="parallel trials (default: number of cores, %(default)s)")
     parser.add_argument("--resume", action="store_true",
                         help="continue an interrupted campaign in --out")
     parser.add_argument("--record", action="store_true",
                         help="record each trial into --out/recordings/trial_NNNN (as land "
                              "--record, without the PNG frames: frames.csv only)")
+    _add_engine_arguments(parser)
     parser.add_argument("--fault-matrix", action="store_true",
                         help="run the campaign once per fault profile (and without faults) "
                              "into --out/PROFILE and write --out/fault_matrix.md, one table of "
@@ -219,8 +219,8 @@ def _run_campaign(args: argparse.Namespace) -> int:
         seed=defaults["seed"] if args.seed is None else args.seed,
         workers=args.workers, rig=_rig_config(args), record=args.record)
     with _live_view(args, "campaign") as view, _ProgressBars(config.trials) as bars:
-        summary = run_campaign(args.out, config, resume=args.resume, view=view,
-                               **bars.callbacks("landings"))
+        summary = run_campaign(args.out, config, resume=args.resume,
+                               engine=_engine(args, view), **bars.callbacks("landings"))
     print(json.dumps(summary))
     print(f"report: {args.out / 'report.md'}", file=sys.stderr)
     return 0
@@ -238,11 +238,64 @@ def _run_fault_matrix(args: argparse.Namespace) -> int:
         seed=defaults["seed"] if args.seed is None else args.seed,
         workers=args.workers, rig=replace(_rig_config(args), faults=""))
     with _ProgressBars(config.trials) as bars:
-        rows = run_fault_matrix(args.out, config, resume=args.resume,
+        rows = run_fault_matrix(args.out, config, resume=args.resume, engine=_engine(args),
                                 on_campaign=bars.callbacks,
                                 profiles=[p for p in args.faults.split(",") if p])
     print(json.dumps(rows))
     print(f"fault matrix: {args.out / MATRIX_MD}", file=sys.stderr)
+    return 0
+
+
+def _add_engine_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("engine", "where the trials run (docs/sweeps.md)")
+    group.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
+                       help="parallel trials (default: number of cores, %(default)s); with "
+                            "--engine dask and no --scheduler, the LocalCluster's workers")
+    group.add_argument("--engine", choices=("local", "dask"), default="local",
+                       help="local: a pool of processes on this machine (default); dask: Dask "
+                            "distributed, a LocalCluster started here or --scheduler's cluster")
+    group.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                       help="with --engine dask: a running Dask scheduler whose workers have "
+                            "this project installed")
+
+
+def _engine(args: argparse.Namespace, view: object | None = None):
+    from companion.campaign.engines import make_engine
+
+    return make_engine(args.engine, args.workers, scheduler=args.scheduler, view=view)
+
+
+def _register_sweep(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "sweep", help="a parameter study: a campaign per cell of a grid or of random samples",
+        description="Runs the landing campaign once per cell of SPEC (a TOML file: seed, trials "
+                    "per cell, and a [grid] or [random] table of controller.FIELD, rig.FIELD "
+                    "and start.* keys; docs/sweeps.md) and writes trials.csv, trials.parquet, "
+                    "cells.csv, summary.json and sweep.png into --out, each cell's campaign "
+                    "folder under --out/cells.")
+    parser.add_argument("spec", type=Path, metavar="SPEC.toml", help="the sweep's spec")
+    parser.add_argument("--out", type=Path, default=Path("sweep"),
+                        help="output folder (default ./sweep); never overwritten silently")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue an interrupted sweep in --out (same spec and rig)")
+    _add_engine_arguments(parser)
+    _add_rig_arguments(parser)
+    parser.set_defaults(handler=_run_sweep)
+
+
+def _run_sweep(args: argparse.Namespace) -> int:
+    from companion.campaign.runner import CampaignConfig
+    from companion.campaign.sweep import load_spec, run_sweep
+
+    if args.view is not None:
+        raise ValueError("--view shows one landing or campaign; a sweep has no live view")
+    spec = load_spec(args.spec)
+    base = CampaignConfig(workers=args.workers, rig=_rig_config(args))
+    with _ProgressBars(spec.trials * len(spec.cells)) as bars:
+        summary = run_sweep(args.out, spec, base, _engine(args), resume=args.resume,
+                            **bars.callbacks(f"{len(spec.cells)} cells"))
+    print(json.dumps({k: summary[k] for k in ("trials", "success", "wall_s")}))
+    print(f"cells: {args.out / 'cells.csv'}", file=sys.stderr)
     return 0
 
 

@@ -44,6 +44,7 @@ if TYPE_CHECKING:
     from companion.launch import Launcher
     from companion.recording import Recording
     from sitl.vehicle.vehicle import SimulatedVehicle
+    from zynq.controller import ControllerConfig
 
 log = logging.getLogger(__name__)
 
@@ -51,6 +52,7 @@ BUILTIN = "builtin"
 TWIN = "twin"
 TWIN_PTY = "twin-pty"
 LOCKSTEP_TICK_S = 0.01
+MAX_WIND_M_S = 15.0  # a multirotor that lands on a pad does not fly in more
 REALTIME_FINEST_M_PX = 0.002  # the world's finest ground map in real time (see open_rig)
 
 
@@ -81,6 +83,10 @@ class RigConfig:
     record_frames: bool = True    # ... with the frames as PNG files (frames.csv regardless)
     pace: float | None = None     # lockstep, from the DUT's trigger on: at most this many
     # simulated seconds per wall second (the live view's landing at its own speed)
+    wind_m_s: float | None = None  # the built-in vehicle's steady wind from the trial's random
+    # bearing, gusts in proportion; None: the `wind` fault's 3 m/s when it is on, else calm
+    controller: tuple[tuple[str, object], ...] = ()  # (field, value) of the twin's
+    # ControllerConfig that differ from the shipped defaults (a sweep's `controller.` keys)
 
     def __post_init__(self) -> None:
         if self.autopilot not in ("px4", "ardupilot"):
@@ -135,6 +141,29 @@ class RigConfig:
             raise ValueError(f"--pace must be within 0.05..100, got {self.pace}")
         if not 1.0 <= self.frame_rate_hz <= 120.0:
             raise ValueError(f"frame rate must be within 1..120 Hz, got {self.frame_rate_hz}")
+        if self.wind_m_s is not None:
+            if not 0.0 <= self.wind_m_s <= MAX_WIND_M_S:
+                raise ValueError(f"wind must be within 0..{MAX_WIND_M_S:g} m/s, "
+                                 f"got {self.wind_m_s}")
+            if not self.in_process:
+                raise ValueError("wind blows on the built-in vehicle in this process; with an "
+                                 "external autopilot set its own wind parameters")
+        # as given, or as JSON gives it back (lists): always pairs, so settings compare equal
+        object.__setattr__(self, "controller", tuple(tuple(pair) for pair in self.controller))
+        if self.controller:
+            if self.dut != TWIN:
+                raise ValueError("controller settings go to the in-process twin (--dut twin); "
+                                 "a board or a twin process keeps its own")
+            self.controller_config()
+
+    def controller_config(self) -> "ControllerConfig | None":
+        """The twin's controller settings: the shipped ones with ``controller`` applied (None
+        when nothing differs); ValueError naming an unknown field or a value of the wrong type."""
+        if not self.controller:
+            return None
+        from zynq.controller import controller_config
+
+        return controller_config(dict(self.controller))
 
     @property
     def in_process(self) -> bool:
@@ -224,7 +253,7 @@ def open_rig(config: RigConfig, seed: int = 0) -> Iterator[Rig]:
             params = VehicleParams.for_autopilot(config.autopilot, config.estimator)
             if config.drift_m_s is not None:
                 params = replace(params, velocity_drift_sigma_mps=config.drift_m_s)
-            params = faults.vehicle_params(params)
+            params = faults.vehicle_params(params, config.wind_m_s)
             vehicle = SimulatedVehicle(params, autopilot=config.autopilot,
                                        mavlink_url=f"udpout:127.0.0.1:{vehicle_port}",
                                        seed=int(vehicle_seed.integers(2**31)))
@@ -344,7 +373,8 @@ def _open_dut(config: RigConfig, stack: ExitStack, serial: Callable[[ByteLink], 
     if config.dut == TWIN:
         from companion.dut_link import open_in_process_twin
 
-        return stack.enter_context(open_in_process_twin(mode, serial=serial)), None
+        return stack.enter_context(open_in_process_twin(
+            mode, serial=serial, controller=config.controller_config())), None
     if config.dut == TWIN_PTY:
         from companion.dut_link import TwinProcess
 

@@ -43,8 +43,10 @@ keeps the error small where it matters (see docs/controller.md).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -178,6 +180,32 @@ class ControllerConfig:
         if self.descent_stop_factor <= 1.0:
             raise ValueError(f"descent_stop_factor must be > 1, got {self.descent_stop_factor}")
 
+
+
+def controller_config(changes: Mapping[str, object]) -> ControllerConfig:
+    """The shipped ControllerConfig with ``changes`` (field name -> value) applied; a
+    ValueError names an unknown field (and the known ones) or a value of the wrong type."""
+    fields = {f.name: f.type for f in dataclasses.fields(ControllerConfig)}
+    for name, value in changes.items():
+        kind = fields.get(name)
+        if kind not in _SETTABLE:
+            known = ", ".join(sorted(n for n, t in fields.items() if t in _SETTABLE))
+            raise ValueError(f"unknown controller setting {name!r} (known: {known})")
+        if not _SETTABLE[kind](value):
+            raise ValueError(f"controller setting {name!r} must be {_KIND_NAMES[kind]}, "
+                             f"got {value!r}")
+    return ControllerConfig(**{name: float(value) if fields[name] == "float" else value
+                               for name, value in changes.items()})
+
+
+# The settings a number or a word can set (not the tuples and nested configs), by field type.
+_SETTABLE = {
+    "float": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
+    "int": lambda v: isinstance(v, int) and not isinstance(v, bool),
+    'Literal["camera", "body"]': lambda v: v in ("camera", "body"),
+}
+_KIND_NAMES = {"float": "a number", "int": "a whole number",
+               'Literal["camera", "body"]': '"camera" or "body"'}
 
 @dataclass(frozen=True)
 class ControlCommand:

@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 
+from companion.campaign.engines import Engine
 from companion.campaign.records import TrialRow, read_rows
 from companion.campaign.runner import CampaignConfig, CampaignError, run_campaign
 from companion.faults import COMBINATIONS, PROFILES, parse_faults
@@ -41,6 +42,7 @@ def matrix_profiles(config: CampaignConfig, chosen: Sequence[str] = ()) -> list[
 
 
 def run_fault_matrix(out: Path, config: CampaignConfig, *, resume: bool = False,
+                     engine: Engine | None = None,
                      on_campaign: Callable[[str], dict] | None = None,
                      profiles: Sequence[str] = ()) -> list[dict]:
     """Run the campaign of ``config`` once per profile into ``out``/PROFILE (all of them, or
@@ -57,7 +59,7 @@ def run_fault_matrix(out: Path, config: CampaignConfig, *, resume: bool = False,
         faults = "" if name == NONE else ",".join(parse_faults(name))
         folder = out / name
         summary = run_campaign(folder, replace(config, rig=replace(config.rig, faults=faults)),
-                               resume=resume and folder.exists(),
+                               resume=resume and folder.exists(), engine=engine,
                                **(on_campaign(name) if on_campaign else {}))
         rows.append(matrix_row(name, summary, read_rows(folder)))
         write_matrix(out, rows)

@@ -8,21 +8,21 @@ from __future__ import annotations
 
 import json
 import logging
-import multiprocessing
 import os
 import shutil
 import time
-from collections.abc import Callable
-from contextlib import ExitStack
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from companion.campaign.engines import Engine, LocalEngine
 from companion.campaign.records import TrialRow, append_row, read_rows, write_trajectory
 from companion.campaign.report import build_report
-from companion.campaign.starts import StartPose, draw_start, trial_seed
+from companion.campaign.starts import (ALTITUDE_LIMITS_M, ALTITUDE_RANGE_M, StartPose,
+                                       draw_start, trial_seed)
 from companion.result import FAILURE, LandingResult
 from companion.rig import RigConfig
 from protocol.errors import HilLandingError
@@ -47,12 +47,23 @@ class CampaignConfig:
     workers: int = field(default_factory=lambda: os.cpu_count() or 1)
     rig: RigConfig = field(default_factory=RigConfig)
     record: bool = False  # each trial into recordings/trial_NNNN (no PNG frames)
+    altitude_range_m: tuple[float, float] = ALTITUDE_RANGE_M  # of the start distribution
 
     def __post_init__(self) -> None:
         if self.trials < 1:
             raise ValueError(f"--trials must be at least 1, got {self.trials}")
         if self.workers < 1:
             raise ValueError(f"--workers must be at least 1, got {self.workers}")
+        low, high = self.altitude_range_m
+        if not ALTITUDE_LIMITS_M[0] <= low <= high <= ALTITUDE_LIMITS_M[1]:
+            raise ValueError(f"start altitudes must lie within {ALTITUDE_LIMITS_M[0]:g}.."
+                             f"{ALTITUDE_LIMITS_M[1]:g} m, lowest first, got {low:g}..{high:g}")
+
+    def settings(self) -> dict:
+        """What campaign.json keeps of it (as JSON would give it back, for comparing)."""
+        return json.loads(json.dumps({"trials": self.trials, "seed": self.seed,
+                                      "rig": asdict(self.rig),
+                                      "altitude_range_m": self.altitude_range_m}))
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,14 +72,15 @@ class TrialTask:
     seed: int
     start: StartPose
     rig: RigConfig
+    cell: int = 0  # which of a sweep's cells (campaign folders) it belongs to
 
 
-def plan_trials(config: CampaignConfig) -> list[TrialTask]:
+def plan_trials(config: CampaignConfig, cell: int = 0) -> list[TrialTask]:
     tasks = []
     for trial in range(config.trials):
         seed = trial_seed(config.seed, trial)
-        start = draw_start(np.random.default_rng(seed))
-        tasks.append(TrialTask(trial, seed, start, config.rig))
+        start = draw_start(np.random.default_rng(seed), config.altitude_range_m)
+        tasks.append(TrialTask(trial, seed, start, config.rig, cell))
     return tasks
 
 
@@ -87,20 +99,6 @@ def run_trial(task: TrialTask, view: ViewSink | None = None) -> tuple[TrialTask,
     return task, result
 
 
-_worker_view: ViewSink | None = None  # a pool worker's live-view sink (set by its initializer)
-
-
-def _init_worker(messages: object) -> None:
-    from companion.live.relay import QueueSink
-
-    global _worker_view
-    _worker_view = QueueSink(messages)  # type: ignore[arg-type]
-
-
-def _run_trial_in_worker(task: TrialTask) -> tuple[TrialTask, LandingResult]:
-    return run_trial(task, _worker_view)
-
-
 def _stored_meta(out: Path) -> dict:
     meta_path = out / CAMPAIGN_JSON
     if not meta_path.exists():
@@ -114,9 +112,10 @@ def stored_settings(out: Path) -> dict:
 
 
 def _differences(stored: dict, settings: dict) -> list[str]:
-    named = [(key, stored[key], settings[key]) for key in ("trials", "seed")]
     # a setting newer than the stored campaign was at its default there
-    defaults = asdict(RigConfig())
+    named = [(key, stored.get(key, list(ALTITUDE_RANGE_M)), settings[key])
+             for key in ("trials", "seed", "altitude_range_m")]
+    defaults = json.loads(json.dumps(asdict(RigConfig())))
     named += [(key, stored["rig"].get(key, defaults[key]), value)
               for key, value in settings["rig"].items()]
     return [f"{key} {old!r} there, {new!r} now" for key, old, new in named if old != new]
@@ -124,7 +123,7 @@ def _differences(stored: dict, settings: dict) -> list[str]:
 
 def prepare_directory(out: Path, config: CampaignConfig, resume: bool) -> float:
     """Create or check the campaign folder; returns the wall seconds already spent in it."""
-    settings = {"trials": config.trials, "seed": config.seed, "rig": asdict(config.rig)}
+    settings = config.settings()
     if resume:
         meta = _stored_meta(out)
         differences = _differences(meta["settings"], settings)
@@ -143,54 +142,64 @@ def prepare_directory(out: Path, config: CampaignConfig, resume: bool) -> float:
     return 0.0
 
 
+@dataclass(frozen=True, slots=True)
+class CampaignCell:
+    """One campaign folder of a run: a campaign is one of them, a sweep one per cell."""
+
+    folder: Path
+    config: CampaignConfig
+    resume: bool = False  # carry on with what the folder holds (it must hold a campaign)
+    title: str = "Landing campaign"
+
+
 def run_campaign(out: Path, config: CampaignConfig, *, resume: bool = False,
                  on_start: Callable[[list[TrialRow]], None] | None = None,
                  on_trial: Callable[[TrialRow], None] | None = None,
-                 view: ViewSink | None = None) -> dict:
+                 view: ViewSink | None = None, engine: Engine | None = None) -> dict:
     """Run (or resume) the campaign into ``out``; returns the summary. ``on_start(rows)`` gets
     the rows already on disk once the folder is ready, ``on_trial(row)`` each new row once it is
     on disk (the CLI's progress bar); ``view`` the live view's messages of every trial (from
-    the workers through a queue)."""
-    wall_before = prepare_directory(out, config, resume)
-    settings = {"trials": config.trials, "seed": config.seed, "rig": asdict(config.rig)}
-    rows = read_rows(out)
+    the workers through a queue); ``engine`` where the trials run (default: this machine's
+    ``config.workers`` processes)."""
+    return run_cells([CampaignCell(out, config, resume)], on_start=on_start, on_trial=on_trial,
+                     engine=engine or LocalEngine(config.workers, view))[0]
+
+
+def run_cells(cells: Sequence[CampaignCell], engine: Engine, *,
+              on_start: Callable[[list[TrialRow]], None] | None = None,
+              on_trial: Callable[[TrialRow], None] | None = None) -> list[dict]:
+    """Run (or resume) every cell's campaign, their trials together on ``engine``, each row
+    into its cell's folder the moment its trial ends; returns each cell's summary."""
+    walls_before = [prepare_directory(c.folder, c.config, c.resume) for c in cells]
+    settings = [c.config.settings() for c in cells]
+    on_disk = [read_rows(c.folder) for c in cells]
     if on_start:
-        on_start(rows)
-    done = {row.trial for row in rows}
-    pending = [t for t in plan_trials(config) if t.trial not in done]
-    if config.record:
-        pending = [_recorded(out, task) for task in pending]
+        on_start([row for rows in on_disk for row in rows])
+    pending = []
+    for index, (cell, rows) in enumerate(zip(cells, on_disk)):
+        done = {row.trial for row in rows}
+        tasks = [t for t in plan_trials(cell.config, index) if t.trial not in done]
+        if cell.config.record:
+            tasks = [_recorded(cell.folder, task) for task in tasks]
+        pending += tasks
     started = time.monotonic()
 
-    def record(task: TrialTask, result: LandingResult) -> None:
-        write_trajectory(out, task.trial, result.trajectory)
-        row = TrialRow.from_result(task.trial, task.seed, task.start, result)
-        append_row(out, row)
-        _write_meta(out, settings, wall_before + time.monotonic() - started)
-        if on_trial:
-            on_trial(row)
+    def wall_s(index: int) -> float:
+        return walls_before[index] + time.monotonic() - started
 
     try:
-        if config.workers == 1 or len(pending) <= 1:
-            for task in pending:
-                record(*run_trial(task, view))
-        else:
-            ctx = multiprocessing.get_context("spawn")  # no inherited threads or sockets
-            with ExitStack() as stack:
-                pool_options = {}
-                if view is not None:
-                    from companion.live.relay import relayed
-
-                    messages = stack.enter_context(relayed(ctx, view))
-                    pool_options = {"initializer": _init_worker, "initargs": (messages,)}
-                pool = stack.enter_context(ctx.Pool(min(config.workers, len(pending)),
-                                                    **pool_options))
-                for task, result in pool.imap_unordered(_run_trial_in_worker, pending):
-                    record(task, result)
+        for task, result in engine.run(pending):
+            folder = cells[task.cell].folder
+            write_trajectory(folder, task.trial, result.trajectory)
+            row = TrialRow.from_result(task.trial, task.seed, task.start, result)
+            append_row(folder, row)
+            _write_meta(folder, settings[task.cell], wall_s(task.cell))
+            if on_trial:
+                on_trial(row)
     finally:
-        wall_s = wall_before + time.monotonic() - started
-        _write_meta(out, settings, wall_s)
-    return build_report(out, wall_s)
+        for index, cell in enumerate(cells):
+            _write_meta(cell.folder, settings[index], wall_s(index))
+    return [build_report(c.folder, wall_s(i), c.title) for i, c in enumerate(cells)]
 
 
 def _recorded(out: Path, task: TrialTask) -> TrialTask:

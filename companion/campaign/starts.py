@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 ALTITUDE_RANGE_M = (5.0, 10.0)
+ALTITUDE_LIMITS_M = (1.0, 50.0)  # of any start (StartPose.parse, a sweep's start range)
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,8 +39,9 @@ class StartPose:
             north, east, alt, yaw = (float(p) for p in parts)
         except ValueError:
             raise ValueError(f"start must be X,Y,ALT,YAW (4 numbers), got {text!r}") from None
-        if not 1.0 <= alt <= 50.0:
-            raise ValueError(f"start altitude must be within 1..50 m, got {alt}")
+        low, high = ALTITUDE_LIMITS_M
+        if not low <= alt <= high:
+            raise ValueError(f"start altitude must be within {low:g}..{high:g} m, got {alt}")
         return cls(north, east, alt, yaw % 360.0)
 
 
@@ -48,8 +50,9 @@ def trial_seed(campaign_seed: int, trial_id: int) -> int:
     return int(np.random.SeedSequence([campaign_seed, trial_id]).generate_state(1)[0])
 
 
-def draw_start(rng: np.random.Generator) -> StartPose:
-    altitude = float(rng.uniform(*ALTITUDE_RANGE_M))
+def draw_start(rng: np.random.Generator,
+               altitude_range_m: tuple[float, float] = ALTITUDE_RANGE_M) -> StartPose:
+    altitude = float(rng.uniform(*altitude_range_m))
     forward = float(rng.uniform(-altitude / 3.0, altitude / 3.0))
     right = float(rng.uniform(-altitude / 2.0, altitude / 2.0))
     yaw_deg = float(rng.uniform(0.0, 360.0))

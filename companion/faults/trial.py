@@ -57,7 +57,8 @@ class TrialFaults:
         self._video = VideoDelay(self.counts) if "video-latency" in on else None
         self._range = (RangefinderFaults(rng("rangefinder"), self.counts)
                        if "rangefinder" in on else None)
-        self._wind_rng = rng("wind") if "wind" in on else None
+        self._wind_rng = rng("wind")
+        self._wind_on = "wind" in on
         self._relay_rng = rng("mavlink-loss") if "mavlink-loss" in on else None
         self._reset_below_m = (float(rng("dut-reset").uniform(1.5, 4.0))
                                if "dut-reset" in on else None)
@@ -69,14 +70,18 @@ class TrialFaults:
 
     # -- the rig --------------------------------------------------------------------------
 
-    def vehicle_params(self, params: "VehicleParams") -> "VehicleParams":
-        """The built-in vehicle's parameters with this trial's wind."""
-        if self._wind_rng is None:
+    def vehicle_params(self, params: "VehicleParams",
+                       wind_m_s: float | None = None) -> "VehicleParams":
+        """The built-in vehicle's parameters with this trial's wind: ``wind_m_s`` steady (the
+        `wind` profile's 3 m/s when None and that profile is on) from a random bearing, with
+        gusts in proportion (0.7 m/s per axis at 3 m/s)."""
+        speed = WIND_M_S if wind_m_s is None and self._wind_on else wind_m_s
+        if not speed:
             return params
         bearing = self._wind_rng.uniform(0.0, 2.0 * math.pi)
-        return replace(params, wind_ned_mps=(WIND_M_S * math.cos(bearing),
-                                             WIND_M_S * math.sin(bearing), 0.0),
-                       gust_sigma_mps=GUST_SIGMA_M_S)
+        return replace(params, wind_ned_mps=(speed * math.cos(bearing),
+                                             speed * math.sin(bearing), 0.0),
+                       gust_sigma_mps=GUST_SIGMA_M_S * speed / WIND_M_S)
 
     def serial(self, link: ByteLink, now: Callable[[], float]) -> ByteLink:
         """The DUT's byte link as this trial's serial line carries it."""

@@ -206,22 +206,21 @@ def open_replay_dut(dut: str, controller: list[str] | None = None
 def controller_config(changes: list[str]) -> "ControllerConfig | None":
     """The twin's ControllerConfig with NAME=VALUE changes (None when there are none); an
     unknown name or a bad value is a ValueError naming it."""
-    import dataclasses
-
-    from zynq.controller import ControllerConfig
+    from zynq.controller import controller_config as with_changes
 
     if not changes:
         return None
-    fields = {f.name: f for f in dataclasses.fields(ControllerConfig)}
     values: dict[str, object] = {}
     for change in changes:
         name, sep, text = change.partition("=")
-        if not sep or name not in fields:
-            known = ", ".join(sorted(n for n, f in fields.items() if f.type in ("float", "int")))
+        if not sep:
             raise ValueError(f"--controller {change!r}: expected NAME=VALUE with a setting of "
-                             f"docs/controller.md ({known})")
+                             "docs/controller.md")
         try:
-            values[name] = float(text) if fields[name].type == "float" else int(text)
+            values[name] = int(text) if text.strip().lstrip("+-").isdigit() else float(text)
         except ValueError:
             raise ValueError(f"--controller {change!r}: {text!r} is not a number") from None
-    return ControllerConfig(**values)
+    try:
+        return with_changes(values)
+    except ValueError as exc:
+        raise ValueError(f"--controller: {exc}") from None

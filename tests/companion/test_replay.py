@@ -56,7 +56,8 @@ def test_a_changed_controller_setting_shows_its_divergence(recording: Path, caps
 
 
 @pytest.mark.parametrize("argv, needle", [
-    (["--controller", "no_such_gain=1"], "NAME=VALUE"),
+    (["--controller", "no_such_gain=1"], "unknown controller setting 'no_such_gain'"),
+    (["--controller", "k1_xy"], "NAME=VALUE"),
     (["--controller", "k1_xy=fast"], "not a number"),
     (["--controller", "k1_xy=1", "--dut", "twin-pty"], "--dut twin"),
     (["--tolerance", "-1"], "--tolerance"),
