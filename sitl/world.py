@@ -427,10 +427,7 @@ class World:
         if window is None:
             return
         rows, cols = window
-        dn = (north[rows] - c_north)[:, None]
-        de = (east[cols] - c_east)[None, :]
-        c, s = math.cos(yaw), math.sin(yaw)
-        a = coverage(sdf(c * dn + s * de, -s * dn + c * de), res).astype(np.float32)
+        a = _coverage_in_window(north[rows] - c_north, east[cols] - c_east, yaw, sdf, res)
         keep = 1.0 - a
         for plane, value in zip(planes, colour):
             blended = plane[rows, cols] * keep + a * np.float32(value)
@@ -575,6 +572,38 @@ def _detail_weight(spacing_m: float) -> float:
 def _to_factor_u8(factor: np.ndarray) -> np.ndarray:
     """A multiplicative factor as uint8 fixed point, 128 = 1.0 (so up to about 2.0)."""
     return np.clip(np.round(factor * 128.0), 0, 255).astype(np.uint8)
+
+
+# The pad's coverage of a map window, kept across maps and worlds (trials) in this process:
+# maps are texel-aligned, so at each level the pad sits at the same sub-texel place in every
+# map that holds it whole, and the same marker gives the same window to the bit.
+_COVERAGE_CACHE: OrderedDict[tuple, np.ndarray] = OrderedDict()
+_COVERAGE_CACHED = 16  # windows: the sheet and the figures at each level, with room to spare
+
+
+def _coverage_in_window(dn: np.ndarray, de: np.ndarray, yaw: float,
+                        sdf: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                        res: float) -> np.ndarray:
+    """Coverage (float32, 0..1) of the shape ``sdf`` (in its own frame, x along ``yaw``) over
+    the grid of offsets ``dn`` x ``de`` [m] from its centre. Shapes of a frozen marker (bound
+    methods of a hashable object) are cached; a distractor, different in every world, is not."""
+    owner = getattr(sdf, "__self__", None)
+    key = None
+    if isinstance(owner, MarkerParams):
+        key = (sdf.__func__, owner, res, yaw, len(dn), len(de), float(dn[0]), float(de[0]))
+        cached = _COVERAGE_CACHE.get(key)
+        if cached is not None:
+            _COVERAGE_CACHE.move_to_end(key)
+            return cached
+    c, s = math.cos(yaw), math.sin(yaw)
+    dn, de = dn[:, None], de[None, :]
+    a = coverage(sdf(c * dn + s * de, -s * dn + c * de), res).astype(np.float32)
+    if key is not None:
+        a.setflags(write=False)
+        _COVERAGE_CACHE[key] = a
+        while len(_COVERAGE_CACHE) > _COVERAGE_CACHED:
+            _COVERAGE_CACHE.popitem(last=False)
+    return a
 
 
 def _window(north: np.ndarray, east: np.ndarray, c_north: float, c_east: float,
