@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     from companion.result import LandingResult
 
 ENGINES = ("local", "dask")
+MALLOC_TRIM_KEY = "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"
 
 
 class EngineError(HilLandingError):
@@ -105,9 +106,15 @@ class DaskEngine:
             return
         with ExitStack() as stack:
             if self.scheduler is None:
-                cluster = stack.enter_context(LocalCluster(
-                    n_workers=min(self.workers, len(tasks)), threads_per_worker=1,
-                    processes=True, dashboard_address=None))
+                import dask
+
+                # Dask's nannies start workers with MALLOC_TRIM_THRESHOLD_ set, which makes
+                # glibc map and unmap every frame-sized buffer: trials ran 40-50 % slower
+                # (docs/sweeps.md). The other variables it sets (one BLAS thread) stay.
+                with dask.config.set({MALLOC_TRIM_KEY: None}):
+                    cluster = stack.enter_context(LocalCluster(
+                        n_workers=min(self.workers, len(tasks)), threads_per_worker=1,
+                        processes=True, dashboard_address=None))
                 address = cluster.scheduler_address
             else:
                 address = self.scheduler
