@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from companion.campaign.records import TrialRow
 from companion.campaign.runner import CampaignConfig, plan_trials
 from companion.campaign.sweep import SweepSpecError, cell_config, cell_seed, parse_spec
-from companion.campaign.sweep_report import wilson
+from companion.campaign.sweep_report import metric_with_interval, plot_sweep, wilson
 from companion.cli import main
 
 ISSUE_SPEC = """
@@ -125,3 +127,47 @@ def test_the_wilson_interval_is_the_textbook_one(k: int, n: int, low: float, hig
     rate, lo, hi = wilson(k, n)
     assert rate == k / n
     assert lo == pytest.approx(low, abs=5e-4) and hi == pytest.approx(high, abs=5e-4)
+
+
+def test_engine_options_that_do_not_go_together_are_one_line_errors(tmp_path: Path,
+                                                                    capsys) -> None:
+    out = tmp_path / "campaign"
+    assert main(["campaign", "--scheduler", "tcp://127.0.0.1:8786", "--out", str(out)]) == 2
+    assert "--scheduler goes with --engine dask" in capsys.readouterr().err
+    assert main(["campaign", "--engine", "dask", "--view", "127.0.0.1:0", "--out", str(out)]) == 2
+    assert "--engine local" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def _row(trial: int, ok: bool, error: float, time_s: float) -> TrialRow:
+    return TrialRow(trial=trial, seed=trial, start_x_m=0.0, start_y_m=0.0, start_alt_m=6.0,
+                    start_yaw_deg=0.0, outcome="success" if ok else "failure",
+                    reason="" if ok else "timeout", time_s=time_s, error_x_m=error,
+                    error_y_m=-error, error_theta_rad=0.001, setpoints=1, bad_messages=0,
+                    watchdog_trips=0, sim_s=30.0, wall_s=3.0)
+
+
+@pytest.mark.parametrize("grid", [
+    '"controller.k1_xy" = [1.0, 1.5, 2.0]',                                  # lines
+    '"controller.k1_xy" = [1.0, 1.5]\n"rig.faults" = ["", "frame-drops"]',   # heatmaps
+    '"controller.k1_xy" = [1.0, 1.5]\n"rig.clean" = [true, false]\n"controller.dwell_s" = [0.5]',
+])
+def test_the_sweep_figure_is_drawn_for_one_two_and_more_parameters(tmp_path: Path,
+                                                                    grid: str) -> None:
+    spec = parse_spec(f"trials = 4\n[grid]\n{grid}")
+    rows = [[_row(t, t != 3 or c % 2 == 0, 0.01 * (c + 1) * (t - 1.5), 14.0 + c + t)
+             for t in range(4)] for c in range(len(spec.cells))]
+    plot_sweep(spec, rows, tmp_path / "sweep.png")
+    assert (tmp_path / "sweep.png").stat().st_size > 10_000
+
+
+def test_a_cells_interval_holds_its_metric(tmp_path: Path) -> None:
+    rows = [_row(t, t != 0, 0.02 * (t - 2), 15.0 + t) for t in range(10)]
+    rng = np.random.default_rng(1)
+    rate, low, high = metric_with_interval("success_rate", rows, rng)
+    assert rate == 0.9 and low < 0.9 < high
+    rmse, low, high = metric_with_interval("rmse_x_m", rows, rng)
+    assert rmse == pytest.approx(np.sqrt(np.mean([(0.02 * (t - 2)) ** 2 for t in range(1, 10)])))
+    assert low <= rmse <= high
+    mean, low, high = metric_with_interval("mean_time_s", rows, rng)
+    assert mean == pytest.approx(np.mean([15.0 + t for t in range(1, 10)])) and low < mean < high
