@@ -3,8 +3,10 @@
 State (world NED, body FRD): position ``p`` [m], velocity ``v`` [m/s], attitude quaternion
 ``q`` = (w, x, y, z) rotating body vectors into the world, body rates ``w`` [rad/s] and the four
 motor thrusts [N]. Forces: motor thrust along -z body, gravity, linear + quadratic drag on the
-air-relative velocity. Ground contact at down = 0: the vehicle rests there (no bounce) until
-its thrust lifts it off. Integration: semi-implicit Euler at the caller's fixed step.
+air-relative velocity (or, for a damping fitted to a simulator without air, on the ground
+velocity with the wind's push added: ``VehicleParams.drag_over_ground``). Ground contact at
+down = 0: the vehicle rests there (no bounce) until its thrust lifts it off. Integration:
+semi-implicit Euler at the caller's fixed step.
 
 Motor layout as PX4's quad X: 1 front-right and 2 rear-left spin CCW, 3 front-left and
 4 rear-right spin CW.
@@ -32,6 +34,13 @@ def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> list[float]:
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
     return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
             cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
+
+
+def _drag(ax: float, ay: float, az: float, linear: float,
+          quadratic: float) -> tuple[float, float, float]:
+    """Linear + quadratic drag [N] against a velocity (ax, ay, az) through the air."""
+    k = linear + quadratic * math.sqrt(ax * ax + ay * ay + az * az)
+    return -k * ax, -k * ay, -k * az
 
 
 def rotation_from_quaternion(q: list[float]) -> tuple[float, ...]:
@@ -81,6 +90,22 @@ class Multirotor:
         cmds = [base[0] + yaw, base[1] + yaw, base[2] - yaw, base[3] - yaw]
         return [0.0 if c < 0.0 else t_max if c > t_max else c for c in cmds]
 
+    def _drag_force(self, vx: float, vy: float, vz: float,
+                    wind: list[float]) -> tuple[float, float, float]:
+        """The air's force [N] on the airframe moving at ``v`` in ``wind`` (world NED)."""
+        par = self.params
+        if not par.drag_over_ground:
+            return _drag(vx - wind[0], vy - wind[1], vz - wind[2], par.drag_linear_ns_per_m,
+                         par.drag_quadratic_ns2_per_m2)
+        fx, fy, fz = _drag(vx, vy, vz, par.drag_linear_ns_per_m, par.drag_quadratic_ns2_per_m2)
+        if wind[0] or wind[1] or wind[2]:
+            lin, quad = par.air_drag_linear_ns_per_m, par.air_drag_quadratic_ns2_per_m2
+            still = _drag(vx, vy, vz, lin, quad)
+            moving = _drag(vx - wind[0], vy - wind[1], vz - wind[2], lin, quad)
+            fx, fy, fz = (fx + moving[0] - still[0], fy + moving[1] - still[1],
+                          fz + moving[2] - still[2])
+        return fx, fy, fz
+
     def step(self, dt: float, motor_cmds: list[float], wind: list[float], alpha: float) -> None:
         """Advance by ``dt``; ``alpha`` = 1 - exp(-dt / motor time constant)."""
         m = self.motors
@@ -100,13 +125,11 @@ class Multirotor:
         bzy = 2 * (qy * qz - qw * qx)
         bzz = 1 - 2 * (qx * qx + qy * qy)
         vx, vy, vz = self.v
-        ax_, ay_, az_ = vx - wind[0], vy - wind[1], vz - wind[2]
-        speed = math.sqrt(ax_ * ax_ + ay_ * ay_ + az_ * az_)
-        drag = par.drag_linear_ns_per_m + par.drag_quadratic_ns2_per_m2 * speed
+        fx, fy, fz = self._drag_force(vx, vy, vz, wind)
         inv_m = 1.0 / par.mass_kg
-        acc_x = (-thrust * bzx - drag * ax_) * inv_m
-        acc_y = (-thrust * bzy - drag * ay_) * inv_m
-        acc_z = (-thrust * bzz - drag * az_) * inv_m + GRAVITY_MPS2
+        acc_x = (-thrust * bzx + fx) * inv_m
+        acc_y = (-thrust * bzy + fy) * inv_m
+        acc_z = (-thrust * bzz + fz) * inv_m + GRAVITY_MPS2
 
         if self.on_ground:
             if acc_z < 0.0:

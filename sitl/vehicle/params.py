@@ -25,7 +25,8 @@ PX4_SIH_RESPONSE = {
     "mass_kg": 1.0, "inertia_xx_kgm2": 0.025, "inertia_yy_kgm2": 0.025,
     "inertia_zz_kgm2": 0.030, "arm_length_m": 0.283, "thrust_to_weight": 2.04,
     "motor_time_constant_s": 0.05, "yaw_moment_per_thrust_m": 0.02,
-    "drag_linear_ns_per_m": 1.0, "drag_quadratic_ns2_per_m2": 0.0, "angular_damping_nms": 0.025,
+    "drag_linear_ns_per_m": 1.0, "drag_quadratic_ns2_per_m2": 0.0, "drag_over_ground": True,
+    "angular_damping_nms": 0.025,
     "setpoint_delay_s": 0.1, "z_vel_gain": 5.0, "z_vel_integral": 1.5, "yaw_rate_gain": 3.0,
     "yaw_att_gain": 1.0, "acc_hor_max_mps2": 1.5, "land_crawl_speed_mps": 0.45,
 }
@@ -63,6 +64,13 @@ class VehicleParams:
     yaw_moment_per_thrust_m: float = 0.016  # reaction torque per newton of thrust
     drag_linear_ns_per_m: float = 0.15     # airframe drag, linear part, N per m/s airspeed
     drag_quadratic_ns2_per_m2: float = 0.02
+    # A damping fitted to a simulator without air (PX4 SIH's KDV: 1 N per m/s on 1 kg, a free
+    # fall of 10 m/s) is not a drag an airframe has: with drag_over_ground the drag_* figures
+    # damp the ground velocity, as in SIH, and the wind pushes by what a 450-class airframe's
+    # drag (air_drag_*, the default airframe's) gains from the airspeed over the ground speed.
+    drag_over_ground: bool = False
+    air_drag_linear_ns_per_m: float = 0.15
+    air_drag_quadratic_ns2_per_m2: float = 0.02
     angular_damping_nms: float = 0.002
 
     # --- environment (seeded) ---

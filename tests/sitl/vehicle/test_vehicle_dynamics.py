@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from hypothesis import given, settings
@@ -73,6 +74,45 @@ def test_drag_pulls_towards_the_wind_velocity():
 
 
 @settings(max_examples=200, deadline=None)
+
+def _push_of_first_step(params: VehicleParams, wind: list[float]) -> float:
+    """The horizontal force [N] the wind puts on a hovering body at rest, from its first step."""
+    body = airborne(params)
+    hover = params.mass_kg * GRAVITY_MPS2 / 4
+    body.motors = [hover] * 4
+    body.step(DT, [hover] * 4, wind, 0.5)
+    return body.v[1] * params.mass_kg / DT
+
+
+def test_a_damping_over_the_ground_flies_as_before_in_still_air_and_the_wind_pushes_as_air():
+    sih = VehicleParams.for_autopilot("px4")
+    assert sih.drag_over_ground and sih.drag_linear_ns_per_m == 1.0
+    bodies = [airborne(sih), airborne(replace(sih, drag_over_ground=False))]
+    for body in bodies:
+        body.v = [1.2, -0.7, 0.3]
+        body.motors = [3.0, 2.0, 2.5, 2.2]
+        for _ in range(400):  # 2 s of an uneven thrust: moving, turning, damped
+            body.step(DT, [3.0, 2.0, 2.5, 2.2], STILL, 0.5)
+    assert bodies[0].p == bodies[1].p and bodies[0].v == bodies[1].v  # bit for bit
+    # In a 3 m/s wind: the 450-class airframe's drag, 0.15 * 3 + 0.02 * 9 = 0.63 N, not SIH's
+    # 3 N (its damping of the ground velocity is not a drag through the air).
+    assert math.isclose(_push_of_first_step(sih, [0.0, 3.0, 0.0]), 0.63, rel_tol=1e-9)
+    airspeed = replace(sih, drag_over_ground=False)
+    assert math.isclose(_push_of_first_step(airspeed, [0.0, 3.0, 0.0]), 3.0, rel_tol=1e-9)
+
+
+def test_a_damping_over_the_ground_still_settles_at_the_wind_speed_less_the_damping():
+    sih = VehicleParams.for_autopilot("px4")
+    body = airborne(sih)
+    hover = sih.mass_kg * GRAVITY_MPS2 / 4
+    body.motors = [hover] * 4
+    for _ in range(8000):  # 40 s drifting in a 3 m/s easterly
+        body.step(DT, [hover] * 4, [0.0, 3.0, 0.0], 0.5)
+    # Balance: SIH's 1.0 v = the airframe's drag at the airspeed 3 - v, less its (opposite)
+    # drag at the ground speed v: 0.15 (3 - v) + 0.02 (3 - v)^2 + 0.15 v + 0.02 v^2.
+    v = body.v[1]
+    balance = 0.15 * (3 - v) + 0.02 * (3 - v) ** 2 + 0.15 * v + 0.02 * v * v - 1.0 * v
+    assert 0.4 < v < 0.6 and abs(balance) < 1e-6
 @given(st.floats(0.3, 0.7), st.floats(-0.3, 0.3), st.floats(-0.3, 0.3),
        st.floats(-0.05, 0.05))
 def test_mixer_reproduces_thrust_and_torques_within_capacity(frac, tx, ty, tz):
