@@ -47,6 +47,11 @@ class GroundFlow:
         self._window = cv2.createHanningWindow((CANVAS_PX, CANVAS_PX), cv2.CV_32F)
         self._key: tuple[float, np.ndarray, np.ndarray, float] | None = None  # t, small, R, h
 
+    def due(self, t_s: float) -> bool:
+        """Whether a frame taken at ``t_s`` would be compared (else :meth:`update` skips it)."""
+        key = self._key
+        return key is None or not 0.0 < t_s - key[0] < INTERVAL_S
+
     def update(self, t_s: float, frame: np.ndarray, roll_rad: float, pitch_rad: float,
                yaw_rad: float, height_m: float) -> GroundVelocity | None:
         """A frame taken at ``t_s`` by the camera ``height_m`` above the ground, with the body's
@@ -55,8 +60,8 @@ class GroundFlow:
             self._key = None
             return None
         key = self._key
-        if key is not None and 0.0 < t_s - key[0] < INTERVAL_S:
-            return None  # not due yet: not even shrunk
+        if not self.due(t_s):
+            return None  # not even shrunk
         small = cv2.resize(frame, self._small_size, interpolation=cv2.INTER_AREA)
         rotation = rotation_from_euler(roll_rad, pitch_rad, yaw_rad)
         self._key = (t_s, small, rotation, height_m)

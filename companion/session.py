@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from companion.blind_hold import GAIN_PER_S as BLIND_HOLD_GAIN
+from companion.blind_hold import BlindHold
 from companion.campaign.starts import StartPose
 from companion.clock import LockstepClock
 from companion.dut_link import DutLinkError, DutReply, DutTimeoutError
@@ -60,6 +62,8 @@ class SessionConfig:
     contact_altitude_m: float = 0.05  # the true centre of mass this low: on the ground
     final_descent_m_s: float = 1.0   # after `l:`, down to the ground: blind, so briefly (PX4
     # SIH drifts about 0.1 m/s meanwhile; 0.7, PX4's MPC_LAND_SPEED, added 10 % more error)
+    blind_hold_gain: float = BLIND_HOLD_GAIN  # 1/s: meanwhile back to where `l:` came, by the
+    # vehicle's true motion (companion/blind_hold.py); 0: straight down
     trajectory_every_s: float = 0.2
     silent_dut_timeout_s: float = 0.05  # wall wait per frame once the DUT has stopped answering
     land_plausible_below_m: float = 2.0  # an `l:` from higher up (the DUT's H_L is 0.9 m) is
@@ -344,22 +348,20 @@ class LandingSession:
             # the frame never reaches the DUT: in lockstep it has nothing to answer this cycle
             return None if rig.config.is_lockstep else self._poll_dut(altitude)
         view = pose  # what a recording says the frame shows
-        if rig.capture is not None:
-            frame = rig.capture.read_gray()
-        else:
+        if rig.capture is None:
             stamp = self._pose_time_s(from_estimate)
             if stamp is not None:
                 # World from telemetry: how old the pose is that this frame is rendered from.
                 age_s = (now - stamp) / rig.config.speed_factor
                 self._result.telemetry_age_ms.append(age_s * 1e3)
             view = rig.faults.camera_pose(pose, now)
-            frame = rig.camera.render_gray(view)
+        frame = self._camera_frame(pose, now)
         # the attitude the frame was taken at: a video path's delay (a capture card's buffer,
         # the video-latency fault) leaves the newest attitude that much too new
         taken_s = now - rig.faults.video_delay_s
         attitude = self._attitude_at(taken_s)
         if attitude is not None:
-            self._measure_ground_velocity(frame, taken_s, attitude)
+            self._measure_ground_velocity(frame, taken_s, attitude, self._altitude_m)
             frame = self._levelled(frame, attitude)
         if self._view is not None or rig.recording is not None:
             sizes = rig.dut.figures_for(altitude)  # what `f:` is answered with
@@ -399,17 +401,39 @@ class LandingSession:
         at = bisect.bisect_right(history, t_s, key=lambda entry: entry[0])
         return history[max(at - 1, 0)][1]
 
-    def _measure_ground_velocity(self, frame: np.ndarray, taken_s: float,
-                                 attitude: Pose) -> None:
+    def _measure_ground_velocity(self, frame: np.ndarray, taken_s: float, attitude: Pose,
+                                 height_m: float) -> None:
         """The true motion, from this frame and one of 0.2 s before, for the client's
         velocity-bias correction (companion/ground_flow.py)."""
         if self._ground_flow is None:
             return
         measured = self._ground_flow.update(taken_s, frame, attitude.roll_rad,
-                                            attitude.pitch_rad, attitude.yaw_rad,
-                                            self._altitude_m)
+                                            attitude.pitch_rad, attitude.yaw_rad, height_m)
         if measured is not None:
             self.rig.fc.observe_ground_velocity(measured)
+
+    def _blind_ground_velocity(self, pose: Pose, now: float) -> None:
+        """The camera's ground flow in the last metre, where the DUT no longer gets frames: a
+        frame only when the flow is due one."""
+        rig = self.rig
+        taken_s = now - rig.faults.video_delay_s
+        if self._ground_flow is None or not self._ground_flow.due(taken_s):
+            return
+        from_estimate = self._result.pose_source == ESTIMATE
+        height = rig.faults.range_reading(
+            dut_altitude_m(rig.fc.telemetry if from_estimate else None, pose, rig.rangefinder,
+                           now), now)
+        attitude = self._attitude_at(taken_s)
+        if height is not None and attitude is not None:
+            self._measure_ground_velocity(self._camera_frame(pose, now), taken_s, attitude,
+                                          height)
+
+    def _camera_frame(self, pose: Pose, now: float) -> np.ndarray:
+        """The downward camera's grey frame: the capture's, or rendered at ``pose``."""
+        rig = self.rig
+        if rig.capture is not None:
+            return rig.capture.read_gray()
+        return rig.camera.render_gray(rig.faults.camera_pose(pose, now))
 
     def _levelled(self, frame: np.ndarray, attitude: Pose) -> np.ndarray:
         """The frame as a level camera would see it, by the autopilot's attitude estimate (what
@@ -470,10 +494,11 @@ class LandingSession:
     def _descend_to_contact(self) -> tuple[float, tuple[Pose, Pose | None] | None]:
         """The last stretch, below where the camera sees the pad: straight down at the land
         speed in velocity mode (the client still corrects the autopilot's velocity-estimate
-        bias, companion/fc/bias.py), until the autopilot itself says the vehicle is on the
-        ground. Returns when it touched down, and the true pose and the estimate then: at the
-        true contact where there is ground truth (else None, and the time of that landed
-        state).
+        bias, companion/fc/bias.py), steering back toward where the hand-over was by the
+        vehicle's true motion (companion/blind_hold.py), until the autopilot itself says the
+        vehicle is on the ground. Returns when it touched down, and the true pose and the
+        estimate then: at the true contact where there is ground truth (else None, and the
+        time of that landed state).
 
         Why not the autopilot's land mode from H_L: it holds its own position estimate for the
         whole way down (PX4: a crawl below 1 m), and PX4 SIH's estimate drifts meanwhile: three
@@ -484,17 +509,22 @@ class LandingSession:
         deadline = rig.clock.now() + cfg.touchdown_timeout_s
         next_sample = rig.clock.now()
         contact_s, contact = None, None
+        hold = BlindHold(cfg.blind_hold_gain)
         while rig.clock.now() < deadline:
-            rig.fc.send_velocity_body(0.0, 0.0, cfg.final_descent_m_s, 0.0)
+            hold.track(rig.clock.now(), rig.fc.true_velocity_ned())
+            heading = rig.fc.telemetry.pose
+            forward, right = (0.0, 0.0) if heading is None else hold.velocity_body(heading.yaw_rad)
+            rig.fc.send_velocity_body(forward, right, cfg.final_descent_m_s, 0.0)
             rig.fc.poll()
             now, pose, tel = rig.clock.now(), rig.pose(), rig.fc.telemetry
+            if pose is not None:
+                self._blind_ground_velocity(pose, now)  # keeps the velocity-bias correction fresh
             if pose is not None and now >= next_sample:
                 self._sample(now, pose)
                 next_sample = now + cfg.trajectory_every_s
             if pose is not None and self._view is not None:
-                self._view.sample(self._live_sample(
-                    now - self._trigger_s, pose, Setpoint(0.0, 0.0, cfg.final_descent_m_s, 0.0),
-                    "off", 0))
+                sent = Setpoint(forward, right, cfg.final_descent_m_s, 0.0)
+                self._view.sample(self._live_sample(now - self._trigger_s, pose, sent, "off", 0))
             if (contact_s is None and self._result.pose_source == GROUND_TRUTH
                     and pose is not None and pose.altitude_m <= cfg.contact_altitude_m):
                 contact_s, contact = now, (pose, rig.world.estimate())

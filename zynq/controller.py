@@ -128,6 +128,9 @@ class ControllerConfig:
     land_max_speed_m_s: float = 0.05  # ... and while the pad moves slower than this in the image
     rate_filter_s: float = 0.2      # time constant of that speed estimate
     land_dwell_s: float = 0.3       # all of these for this long (tilt can mask a passing drift)
+    # ... and where the pad's motion takes it this much later (the vehicle stops over about
+    # that long once `land` has zeroed its commands): a swing through the window passes on
+    land_lead_s: float = 0.5
     land_window_relax_s: float = 4.0  # window and speed limit grow by 100 % every this long
     land_window_relax_max: float = 2.0  # at H_L, up to this factor (PX4 SIH's drift can keep
     # a vehicle from resting within 0.05 m for a minute)
@@ -153,6 +156,7 @@ class ControllerConfig:
         non_negative = ("camera_forward_m", "camera_down_m", "ki_ratio", "integral_limit_m_s",
                         "integral_zone_per_m", "integral_zone_rad", "descent_min_m_s",
                         "descent_floor_per_m", "align_window_per_m", "dwell_s", "land_dwell_s",
+                        "land_lead_s",
                         "vertical_anchor_gain", "vertical_anchor_leash_m",
                         "land_zone_m",
                         "lost_timeout_s", "lost_climb_m_s", "lost_land_margin_m", "lost_land_s")
@@ -346,8 +350,11 @@ class LandingController:
                 and estimate.altitude_m <= cfg.land_altitude_m + cfg.land_zone_m):
             self._at_h_l_since = t_s
         relax = self._land_relax(t_s)
+        rx, ry = self._error_rate
+        ahead_m = math.hypot(error.forward_m + rx * cfg.land_lead_s,
+                             error.right_m + ry * cfg.land_lead_s)
         at_rest = (self._at_h_l_since is not None
-                   and error.distance_m <= cfg.land_window_m * relax
+                   and max(error.distance_m, ahead_m) <= cfg.land_window_m * relax
                    and abs(error.heading_rad) <= cfg.land_window_rad
                    and math.hypot(*self._error_rate) <= cfg.land_max_speed_m_s * relax)
         if self._dwelled(at_rest, t_s, cfg.land_dwell_s):

@@ -66,6 +66,16 @@ class FlightController(ABC):
         self._bias.update_ground_velocity(measured)
         self._share_ground_velocity(measured)
 
+    def true_velocity_ned(self) -> tuple[float, float] | None:
+        """The horizontal velocity (north, east, m/s) the vehicle really has, as well as the
+        companion knows it: the autopilot's estimate less the error measured in it
+        (companion/fc/bias.py); None before any velocity telemetry."""
+        velocity = self.telemetry.velocity_ned_m_s
+        if velocity is None:
+            return None
+        north_error, east_error, _ = self._bias.bias_ned
+        return velocity[0] - north_error, velocity[1] - east_error
+
     def _share_ground_velocity(self, measured: GroundVelocity) -> None:
         """Pass the camera's measurement on to an autopilot that fuses it (pymavlink: PX4)."""
 

@@ -82,6 +82,37 @@ def test_a_touchdown_outside_the_ring_is_off_the_pad_not_a_success():
     assert math.hypot(result.error_x_m, result.error_y_m) > 0.86  # the ring's outer radius
 
 
+def _blown_in_the_last_metre(session: SessionConfig):
+    """A steady 4 m/s crosswind from the hand-over on: (result, how far it moved after `l:`)."""
+    def crosswind_after_handover(rig) -> None:
+        send = rig.fc.send_velocity_body
+
+        def send_in_wind(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s=0.0):
+            # the first blind command holds where it is (the DUT never sends exactly this)
+            if (forward_m_s, right_m_s, down_m_s) == (0.0, 0.0, session.final_descent_m_s):
+                rig.vehicle.params = replace(rig.vehicle.params, wind_ned_mps=(0.0, 4.0, 0.0))
+            return send(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s)
+
+        rig.fc.send_velocity_body = send_in_wind
+
+    result = fly_trial(RigConfig(), START, seed=8, session=session,
+                       on_rig=crosswind_after_handover)
+    assert result.outcome == "success" and result.handover_error is not None
+    return result, math.hypot(result.error_x_m - result.handover_error[0],
+                              result.error_y_m - result.handover_error[1])
+
+
+def test_the_last_metre_steers_back_to_where_the_hand_over_was():
+    """Blind below H_L, the companion still holds the hand-over's place by the camera's
+    ground flow: a crosswind that sets in there carries the vehicle off less far (the PX4
+    personality's velocity loop makes 63 % of a command in 0.9 s, so within the last metre's
+    second it can take back only part of the push)."""
+    held, held_m = _blown_in_the_last_metre(SessionConfig())
+    drifted, drifted_m = _blown_in_the_last_metre(SessionConfig(blind_hold_gain=0.0))
+    assert held.handover_error == drifted.handover_error  # the same landing until `l:`
+    assert drifted_m > 0.3 and held_m < 0.8 * drifted_m
+
+
 def test_refused_hold_falls_back_to_the_fail_safe_which_lands():
     """The autopilot refuses the abort's hold: the fail-safe's land brings it down."""
     rigs = []

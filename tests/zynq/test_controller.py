@@ -287,6 +287,30 @@ def test_no_land_while_the_pad_still_moves_in_the_image():
     assert cmd.land
 
 
+def _drift_at_h_l(cfg: ControllerConfig, start_m: float, speed_m_s: float) -> float | None:
+    """Hover at H_L while the pad drifts sideways from ``start_m`` at ``speed_m_s`` (slower
+    than the land speed limit) until it leaves the land window; where `land` came, or None."""
+    ctrl, t = descending(cfg)
+    _, t = descend_to(ctrl, t, 6.0, BELOW, x_px=start_m * cfg.focal_px / BELOW)
+    x = start_m
+    while abs(x) <= cfg.land_window_m:
+        if ctrl.update(centred(BELOW, cfg, x_px=x * cfg.focal_px / BELOW), BELOW, t).land:
+            return x
+        x, t = x + speed_m_s * DT, t + DT
+    return None
+
+
+def test_no_land_while_drifting_out_of_the_window_but_land_drifting_in():
+    """Slow enough to count as at rest and inside the window for longer than the dwell, but
+    drifting out: where it will be ``land_lead_s`` later is outside, so no hand-over there."""
+    fixed = dataclasses.replace(RAW, land_window_relax_s=1e9)  # the window does not widen
+    assert fixed.land_lead_s > 0
+    assert _drift_at_h_l(fixed, 0.0, 0.045) is None
+    assert _drift_at_h_l(dataclasses.replace(fixed, land_lead_s=0.0), 0.0, 0.045) is not None
+    landed = _drift_at_h_l(fixed, -0.05, 0.045)       # drifting in, through the centre
+    assert landed is not None and landed < 0.05 - 0.045 * fixed.land_lead_s
+
+
 def test_the_land_window_widens_while_hovering_at_h_l():
     ctrl, t = descending()
     _, t = descend_to(ctrl, t, 6.0, BELOW)
