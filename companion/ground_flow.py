@@ -28,6 +28,9 @@ INTERVAL_S = 0.2       # frames this far apart are compared: shifts of pixels, n
 MIN_HEIGHT_M = 0.3     # below, the view is too close; above, a pixel is too many centimetres
 MAX_HEIGHT_M = 10.0
 MIN_RESPONSE = 0.1     # phase correlation's peak: below this, no shift was found
+MAX_CLIMB_M_S = 2.0    # two heights further apart than this allows: one is a rangefinder outlier
+# (the world's sensor noise has them; the zoom taken out would be wrong: 2.4 m read at 1.0 m
+# gave 1.2 m/s that was not there)
 
 
 class GroundFlow:
@@ -66,6 +69,8 @@ class GroundFlow:
         rotation = rotation_from_euler(roll_rad, pitch_rad, yaw_rad)
         self._key = (t_s, small, rotation, height_m)
         if key is None or not 0.0 < t_s - key[0] < 5 * INTERVAL_S:
+            return None
+        if abs(height_m - key[3]) > MAX_CLIMB_M_S * (t_s - key[0]):
             return None
         # the ground drawn at the key frame's scale in both, so a descent's zoom is no shift
         before = self._canvas(key[1], key[2], 1.0)

@@ -355,7 +355,7 @@ class LandingSession:
                 age_s = (now - stamp) / rig.config.speed_factor
                 self._result.telemetry_age_ms.append(age_s * 1e3)
             view = rig.faults.camera_pose(pose, now)
-        frame = self._camera_frame(pose, now)
+        frame = self._camera_frame(view)
         # the attitude the frame was taken at: a video path's delay (a capture card's buffer,
         # the video-latency fault) leaves the newest attitude that much too new
         taken_s = now - rig.faults.video_delay_s
@@ -425,15 +425,16 @@ class LandingSession:
                            now), now)
         attitude = self._attitude_at(taken_s)
         if height is not None and attitude is not None:
-            self._measure_ground_velocity(self._camera_frame(pose, now), taken_s, attitude,
-                                          height)
+            frame = self._camera_frame(rig.faults.camera_pose(pose, now))
+            self._measure_ground_velocity(frame, taken_s, attitude, height)
 
-    def _camera_frame(self, pose: Pose, now: float) -> np.ndarray:
-        """The downward camera's grey frame: the capture's, or rendered at ``pose``."""
+    def _camera_frame(self, view: Pose) -> np.ndarray:
+        """The downward camera's grey frame: the capture's, or rendered from ``view`` (the pose
+        the frame was taken at)."""
         rig = self.rig
         if rig.capture is not None:
             return rig.capture.read_gray()
-        return rig.camera.render_gray(rig.faults.camera_pose(pose, now))
+        return rig.camera.render_gray(view)
 
     def _levelled(self, frame: np.ndarray, attitude: Pose) -> np.ndarray:
         """The frame as a level camera would see it, by the autopilot's attitude estimate (what

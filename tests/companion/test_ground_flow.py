@@ -20,9 +20,10 @@ FRAME_S = 0.04  # 25 frames a second
 
 def measured(velocity_ne: tuple[float, float], camera_height_m: float, roll_rate: float,
              pitch_rate: float, yaw_rate: float, seconds: float = 1.2,
-             descent_m_s: float = 0.0) -> list:
+             descent_m_s: float = 0.0, misread: dict[int, float] | None = None) -> list:
     """Fly a straight line at ``velocity_ne`` (and down at ``descent_m_s``) while leaning and
-    turning at the given rates (rad/s), one frame every FRAME_S; what the flow measured."""
+    turning at the given rates (rad/s), one frame every FRAME_S; what the flow measured.
+    ``misread``: frame number -> the height the rangefinder gave instead."""
     flow, out = GroundFlow(PARAMS), []
     for i in range(round(seconds / FRAME_S)):
         t = i * FRAME_S
@@ -31,7 +32,7 @@ def measured(velocity_ne: tuple[float, float], camera_height_m: float, roll_rate
                     -(height_m + PARAMS.mount_down_m), 0.08 + roll_rate * t,
                     -0.05 + pitch_rate * t, 0.7 + yaw_rate * t)
         answer = flow.update(t, CAMERA.render_gray(pose), pose.roll_rad, pose.pitch_rad,
-                             pose.yaw_rad, height_m)
+                             pose.yaw_rad, (misread or {}).get(i, height_m))
         if answer is not None:
             out.append(answer)
     return out
@@ -54,6 +55,14 @@ def test_a_fast_descent_s_zoom_is_not_read_as_motion():
     assert len(answers) >= 4
     for answer in answers:
         assert (answer.north_m_s, answer.east_m_s) == pytest.approx((0.2, -0.1), abs=0.03)
+
+
+def test_a_rangefinder_outlier_is_not_read_as_motion():
+    # 2.4 m read once at 1 m (seen in a campaign: the zoom taken out of that pair was wrong)
+    answers = measured((-0.3, 0.2), 1.0, 0.0, 0.0, 0.0, seconds=2.0, misread={27: 2.4})
+    assert len(answers) >= 6
+    for answer in answers:
+        assert (answer.north_m_s, answer.east_m_s) == pytest.approx((-0.3, 0.2), abs=0.03)
 
 
 def test_turning_on_the_spot_is_no_motion_though_the_camera_swings():
