@@ -338,9 +338,7 @@ class LandingSession:
         # mass, 0.1 m above the camera: that skewed the DUT's metres by 10-20 % near H_L).
         # Only a real flight controller's own DISTANCE_SENSOR is the sensor of record.
         from_estimate = self._result.pose_source == ESTIMATE
-        distance = rig.faults.range_reading(
-            dut_altitude_m(rig.fc.telemetry if from_estimate else None, pose, rig.rangefinder,
-                           now), now)
+        distance = self._range_reading(pose, now)
         if distance is not None:
             self._altitude_m = distance
         altitude = rig.faults.altitude_answer(self._altitude_m, now)
@@ -419,14 +417,20 @@ class LandingSession:
         taken_s = now - rig.faults.video_delay_s
         if self._ground_flow is None or not self._ground_flow.due(taken_s):
             return
-        from_estimate = self._result.pose_source == ESTIMATE
-        height = rig.faults.range_reading(
-            dut_altitude_m(rig.fc.telemetry if from_estimate else None, pose, rig.rangefinder,
-                           now), now)
+        height = self._range_reading(pose, now)
         attitude = self._attitude_at(taken_s)
         if height is not None and attitude is not None:
             frame = self._camera_frame(rig.faults.camera_pose(pose, now))
             self._measure_ground_velocity(frame, taken_s, attitude, height)
+
+    def _range_reading(self, pose: Pose, now: float) -> float | None:
+        """The rangefinder's reading now (the autopilot's where the world follows its estimate,
+        else the simulated one at ``pose``), through the rangefinder faults; None if invalid."""
+        rig = self.rig
+        from_estimate = self._result.pose_source == ESTIMATE
+        return rig.faults.range_reading(
+            dut_altitude_m(rig.fc.telemetry if from_estimate else None, pose, rig.rangefinder,
+                           now), now)
 
     def _camera_frame(self, view: Pose) -> np.ndarray:
         """The downward camera's grey frame: the capture's, or rendered from ``view`` (the pose
