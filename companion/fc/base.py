@@ -125,10 +125,17 @@ class FlightController(ABC):
 
     def _explained(self, exc: CommandRejected, tries: int) -> CommandRejected:
         """``exc`` with the number of tries and the autopilot's last STATUSTEXT added."""
-        said = self.telemetry.status_text
-        text = exc.text + (f"; {tries} tries" if tries > 1 else "") + (
-            f"; the autopilot last said: {said!r}" if said else "")
+        text = exc.text + (f"; {tries} tries" if tries > 1 else "") + self._last_said()
         return CommandRejected(exc.command, exc.command_id, exc.result, exc.result_code, text)
+
+    def _last_said(self, since_s: float = -math.inf) -> str:
+        """"; the autopilot last said: '...'" if a STATUSTEXT came at ``since_s`` or later, else
+        "": what a refusal or a wait that timed out is explained by (PX4: "Preflight Fail: No
+        valid data from Baro 0" when SIH's sensors stopped in a take-off)."""
+        tel = self.telemetry
+        if tel.status_text is None or (tel.status_text_time_s or -math.inf) < since_s:
+            return ""
+        return f"; the autopilot last said: {tel.status_text!r}"
 
     # Refusals of COMPONENT_ARM_DISARM worth retrying (the backend's result names).
     _temporary_arm_refusals: frozenset[str] = frozenset({"TEMPORARILY_REJECTED"})
@@ -253,11 +260,12 @@ class FlightController(ABC):
         """Poll until ``done()``; past the deadline raise FlightControllerTimeout(describe())."""
         if not timeout_s >= 0:
             raise ValueError(f"timeout_s must be >= 0, got {timeout_s}")
-        deadline = self.clock.now() + timeout_s
+        started = self.clock.now()
+        deadline = started + timeout_s
         while True:
             self.poll()
             if done():
                 return
             if self.clock.now() >= deadline:
-                raise FlightControllerTimeout(describe())
+                raise FlightControllerTimeout(describe() + self._last_said(started))
             self.clock.sleep(self.poll_interval_s)

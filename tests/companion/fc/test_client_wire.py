@@ -277,3 +277,23 @@ def test_a_final_arming_refusal_is_not_retried(scripted) -> None:
     with pytest.raises(CommandRejected, match="DENIED"):
         fc.arm(timeout_s=5.0)
     assert len([m for _, m in peer.messages("COMMAND_LONG") if m.command == ARM]) == 1
+
+
+def test_a_wait_that_times_out_names_what_the_autopilot_said_meanwhile(scripted) -> None:
+    fc, peer = scripted()
+    peer.armed = True
+    peer.send_heartbeat()
+    peer.mav.statustext_send(mavlink.MAV_SEVERITY_INFO, b"Takeoff detected")
+    for _ in range(20):  # read before the wait: not part of what went wrong in it
+        fc.poll()
+        fc.clock.sleep(0.01)
+    assert fc.telemetry.status_text == "Takeoff detected"
+    with pytest.raises(FlightControllerTimeout) as quiet:
+        fc.wait_landed(timeout_s=0.3)
+    assert "last said" not in str(quiet.value)
+    peer.mav.statustext_send(mavlink.MAV_SEVERITY_CRITICAL,
+                             b"Preflight Fail: No valid data from Baro 0")
+    with pytest.raises(FlightControllerTimeout,
+                       match="not landed after 0.3 s.*last said: 'Preflight Fail: No valid data"):
+        fc.wait_landed(timeout_s=0.3)
+
