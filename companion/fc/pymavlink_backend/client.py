@@ -554,6 +554,10 @@ class PymavlinkFlightController(FlightController):
         self._set_stream(None)
 
     def land(self) -> None:
+        # Zero what is streamed while the mode change is confirmed (by a HEARTBEAT: PX4 sends
+        # them at 1 Hz), as the MAVSDK backend does: the last command (the blind descent's
+        # 1 m/s down) went on meanwhile, and went stale after 1 s, warning.
+        self._zero_velocity_setpoint()
         try:
             self._set_mode(self._need_personality().land_mode)
         except ModeChangeError as exc:

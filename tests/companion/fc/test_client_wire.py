@@ -297,3 +297,19 @@ def test_a_wait_that_times_out_names_what_the_autopilot_said_meanwhile(scripted)
                        match="not landed after 0.3 s.*last said: 'Preflight Fail: No valid data"):
         fc.wait_landed(timeout_s=0.3)
 
+
+def test_land_streams_zero_velocity_while_the_mode_change_is_confirmed(scripted) -> None:
+    """The blind last metre's 1 m/s down went on while PX4's 1 Hz HEARTBEAT confirmed LAND."""
+    fc, peer = scripted(setpoint_timeout_s=1.0)
+    peer.armed = True
+    fc.start_offboard()
+    fc.send_velocity_body(0.2, 0.0, 1.0, 0.0)
+    fc.poll()
+    peer.received.clear()
+    fc.land()
+    assert fc.telemetry.mode == "AUTO.LAND"
+    kinds = [m.get_type() for _, m in peer.received]
+    after_switch = [m for _, m in peer.received[kinds.index("COMMAND_LONG"):]
+                    if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED"]
+    assert len(after_switch) >= 3
+    assert all((m.vx, m.vy, m.vz) == (0, 0, 0) for m in after_switch)
