@@ -71,6 +71,9 @@ class LandingResult:
     ended_on_ground: bool | None = None
     end_distance_m: float | None = None
     dut_retriggers: int = 0  # times the DUT fell silent and was triggered again
+    # Times the trial was flown again on a freshly started SITL because the rig failed before
+    # the DUT was triggered (a take-off that never climbed): no landing had been tried.
+    rig_retries: int = 0
     # How far (horizontally) the vehicle came down from where a crash fault struck.
     fault_drift_m: float | None = None
     fault_to_ground_s: float | None = None  # and how long the autopilot took to land, disarmed
@@ -104,6 +107,7 @@ class LandingResult:
                        "counts": self.fault_counts},
             "ended_on_ground": self.ended_on_ground,
             "dut_retriggers": self.dut_retriggers,
+            "rig_retries": self.rig_retries,
             "end_distance_m": _rounded(self.end_distance_m),
             "fault_drift_m": _rounded(self.fault_drift_m),
             "fault_to_ground_s": _rounded(self.fault_to_ground_s),

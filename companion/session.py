@@ -16,6 +16,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -46,6 +47,7 @@ DISTANCE_FRESH_S = 0.5  # a DISTANCE_SENSOR older than this: the autopilot stopp
 DESCENDING_M_S = 0.1  # a setpoint down faster than this: the DUT is in its descent stage
 ATTITUDES_KEPT = 250  # the autopilot's attitudes kept to match a delayed frame (seconds' worth)
 WARM_HEIGHTS_M = (8.0, 6.0, 4.5, 3.2, 2.4, 1.8, 1.4, 1.1, 0.9, 0.7)  # of the world warm-up
+RIG_RETRIES = 2  # fresh SITLs a trial may get when its rig fails before the landing begins
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,19 +99,61 @@ def fly_trial(rig_config: RigConfig, start: StartPose, *, seed: int = 0,
               label: str = "landing") -> LandingResult:
     """Open a rig, fly one trial, close the rig. ``on_rig`` sees the rig before the flight
     (tests use it to inject faults); ``view`` gets the live view's messages (companion/live),
-    as the trial called ``label``."""
+    as the trial called ``label``. A SITL the rig started that fails before the DUT is
+    triggered (it never became ready, or its take-off never climbed: PX4 SIH's sensors once
+    stopped in one) is started afresh and the trial flown again, up to ``RIG_RETRIES`` times:
+    no landing was tried, so that is the rig's failure, not the landing's."""
     if "companion-crash" in parse_faults(rig_config.faults):
         from companion.faults.crash import fly_with_companion_crash
 
         return fly_with_companion_crash(rig_config, start, seed, progress)
+    wall0 = time.monotonic()
+    retries = 0
+    while True:
+        try:
+            result, began = _fly_on_a_fresh_rig(rig_config, start, seed, session, progress,
+                                                on_rig, view, label)
+        except RigStartError as exc:
+            if rig_config.launch is None or retries == RIG_RETRIES:
+                raise
+            reason = str(exc)
+        else:
+            if began or result.succeeded or rig_config.launch is None or retries == RIG_RETRIES:
+                break
+            reason = result.reason
+        retries += 1
+        log.warning("the rig failed before the landing began (%s); a fresh %s SITL flies "
+                    "the trial again (%d of %d)", reason, rig_config.launch, retries, RIG_RETRIES)
+        _keep_failed_recording(rig_config, retries)
+    result.rig_retries = retries
+    result.wall_s = time.monotonic() - wall0
+    return result
+
+
+def _keep_failed_recording(rig_config: RigConfig, attempt: int) -> None:
+    """A recording of a rig that failed goes beside the trial's (``NAME-rig-failure-N``), kept
+    as evidence, so the next attempt records into an empty folder."""
+    if rig_config.record is None:
+        return
+    folder = Path(rig_config.record)
+    if folder.exists():
+        folder.rename(folder.with_name(f"{folder.name}-rig-failure-{attempt}"))
+
+
+def _fly_on_a_fresh_rig(rig_config: RigConfig, start: StartPose, seed: int,
+                        session: SessionConfig | None, progress: Progress | None,
+                        on_rig: Callable[[Rig], None] | None, view: ViewSink | None,
+                        label: str) -> tuple[LandingResult, bool]:
+    """One trial on a rig opened for it; the result, and whether the DUT was triggered."""
     wall0 = time.monotonic()
     with open_rig(rig_config, seed) as rig:
         if on_rig:
             on_rig(rig)
         feed = None if view is None else LiveFeed(view, label, _pad_view(rig))
         result = None
+        flight = LandingSession(rig, session or SessionConfig(), progress, feed)
         try:
-            result = LandingSession(rig, session or SessionConfig(), progress, feed).fly(start)
+            result = flight.fly(start)
         finally:
             if feed is not None:
                 feed.close("interrupted" if result is None else
@@ -117,7 +161,7 @@ def fly_trial(rig_config: RigConfig, start: StartPose, *, seed: int = 0,
         result.wall_s = time.monotonic() - wall0
         if rig.recording is not None:  # again, now with the wall time
             rig.recording.write_result(result.to_json_dict())
-    return result
+    return result, flight.landing_began
 
 
 def _pad_view(rig: Rig) -> PadView:
@@ -138,6 +182,7 @@ class LandingSession:
         self._result = LandingResult(outcome=FAILURE)
         self._t0 = 0.0
         self._trigger_s = 0.0
+        self.landing_began = False  # the DUT was triggered: what fails from then on is the landing's
         self._stage = ALIGN  # the DUT's, as its setpoints show it (for the live view)
         self._gimbal = (None if config.gimbal_deadband_deg is None
                         else ElectronicGimbal(rig.camera.params, config.gimbal_deadband_deg))
@@ -226,6 +271,7 @@ class LandingSession:
 
     def _trigger(self) -> float:
         self._phase("triggering the DUT (T111)")
+        self.landing_began = True
         self.rig.dut.start()
         if self.rig.config.pace is not None and isinstance(self.rig.clock, LockstepClock):
             self.rig.clock.pace(self.rig.config.pace)  # the take-off went at full speed
@@ -543,6 +589,8 @@ class LandingSession:
     def _abort(self) -> None:
         """Stop offboard and hold, then land: the vehicle must not fly on."""
         rig = self.rig
+        if self._sitl_gone():
+            return
         self._phase(f"aborting ({self._result.reason}): hold, then land")
         try:
             rig.fc.hold()
@@ -561,11 +609,22 @@ class LandingSession:
     def _wait_landed_after_fail_safe(self) -> bool:
         """Whether the fail-safe (or the autopilot's own) brought the vehicle down, disarmed;
         best effort, bounded: the link may be the thing that died."""
+        if self._sitl_gone():
+            return False
         try:
             self.rig.fc.wait_landed(self.config.touchdown_timeout_s)
         except BaseException as exc:  # noqa: BLE001 - report, the trial is over anyway
             log.warning("after the fail-safe the vehicle did not report landed: %s", exc)
             return False
+        return True
+
+    def _sitl_gone(self) -> bool:
+        """Whether the SITL this rig started has exited: then there is no vehicle left to hold
+        or land, and waiting for one would only stall the campaign."""
+        launcher = self.rig.launcher
+        if launcher is None or launcher.running:
+            return False
+        self._phase("the SITL has exited: nothing left to land")
         return True
 
     def _stop_dut(self) -> None:

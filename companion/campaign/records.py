@@ -64,6 +64,7 @@ class TrialRow:
     dut_resets: int = 0
     companion_crashes: int = 0
     dut_retriggers: int = 0     # T111 sent again after the DUT fell silent
+    rig_retries: int = 0        # flown again on a fresh SITL: the rig failed before the trigger
     # How the trial left the vehicle: 1 on the ground and disarmed, 0 not, -1 not known; how
     # far from the pad its last known position was.
     ended_on_ground: int = -1
@@ -93,7 +94,7 @@ class TrialRow:
             **_error_columns("handover_error", result.handover_error),
             **_error_columns("estimate_error", result.estimate_error),
             faults=result.faults, **result.fault_counts,
-            dut_retriggers=result.dut_retriggers,
+            dut_retriggers=result.dut_retriggers, rig_retries=result.rig_retries,
             ended_on_ground=-1 if result.ended_on_ground is None else int(result.ended_on_ground),
             end_distance_m=nan if result.end_distance_m is None else result.end_distance_m,
             fault_drift_m=nan if result.fault_drift_m is None else result.fault_drift_m,

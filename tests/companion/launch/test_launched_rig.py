@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 from pathlib import Path
 
 import pytest
@@ -70,6 +71,31 @@ def test_land_on_a_sitl_the_rig_starts(tmp_path: Path) -> None:
     age = result.to_json_dict()["latency_ms"]["telemetry_age"]
     assert len(result.telemetry_age_ms) > 100
     assert 0.0 <= age["median"] <= age["p99"] < 1000.0          # fresh telemetry, not frozen
+
+
+@pytest.mark.slow
+def test_a_sitl_that_dies_before_the_landing_begins_is_started_afresh() -> None:
+    """The first SITL is killed as the take-off begins (PX4 SIH's sensors once stopped there):
+    no landing was tried, so a fresh SITL flies the trial, and the result says so."""
+    rigs = []  # the SITLs' process ids
+
+    def kill_at_take_off(rig) -> None:
+        rigs.append(rig.launcher.pid)
+        if len(rigs) > 1:
+            return
+        take_off = rig.fc.takeoff
+
+        def dying(altitude_m: float) -> None:
+            os.kill(rig.launcher.pid, signal.SIGKILL)
+            take_off(altitude_m)
+
+        rig.fc.takeoff = dying
+
+    result = fly_trial(RigConfig(launch="builtin"), StartPose.parse("1,-1,5,30"), seed=3,
+                       on_rig=kill_at_take_off)
+    assert len(rigs) == 2 and rigs[0] != rigs[1]
+    assert result.succeeded, result.reason
+    assert result.rig_retries == 1 and result.to_json_dict()["rig_retries"] == 1
 
 
 @pytest.mark.slow
