@@ -24,7 +24,12 @@ from dataclasses import dataclass
 
 from companion.fc.telemetry import Telemetry
 
-TIME_CONSTANT_S = 0.5   # low-pass of the error (its correlation is seconds)
+TIME_CONSTANT_S = 0.5   # low-pass of the error from the position estimate (its wander)
+# ... and from the camera's measurements, which are sharp: the error swings by up to 0.8 m/s in
+# two seconds on PX4 SIH, and PX4 makes a correction 0.4-0.55 s late on top, so the observer's
+# own lag is what the correction loses. On the `--estimator px4-sih` stand-in (20 trials, seed 0)
+# 0.5 s -> 0.1 s: mean time 22.5 -> 18.3 s, RMSE at contact 0.073 / 0.102 -> 0.055 / 0.059 m.
+GROUND_TIME_CONSTANT_S = 0.1
 LIMIT_M_S = 1.0         # at most this much correction per axis (PX4 SIH: up to 0.6 seen)
 _MAX_GAP_S = 0.5        # position samples further apart than this restart the estimate
 GROUND_HOLD_S = 3.0     # a camera measurement stands this long over the position estimate's
@@ -50,10 +55,12 @@ class VelocityBiasObserver:
     (forward, right, down) velocity setpoint."""
 
     def __init__(self, time_constant_s: float = TIME_CONSTANT_S,
-                 limit_m_s: float = LIMIT_M_S) -> None:
-        if not (time_constant_s > 0 and limit_m_s >= 0):
-            raise ValueError("time_constant_s must be > 0 and limit_m_s >= 0")
+                 limit_m_s: float = LIMIT_M_S,
+                 ground_time_constant_s: float = GROUND_TIME_CONSTANT_S) -> None:
+        if not (time_constant_s > 0 and ground_time_constant_s > 0 and limit_m_s >= 0):
+            raise ValueError("the time constants must be > 0 and limit_m_s >= 0")
         self._tau = time_constant_s
+        self._ground_tau = ground_time_constant_s
         self._limit = limit_m_s
         self.reset()
 
@@ -98,7 +105,7 @@ class VelocityBiasObserver:
             return
         mean_north = sum(v[0] for v in inside) / len(inside)
         mean_east = sum(v[1] for v in inside) / len(inside)
-        gain = span / (self._tau + span)
+        gain = span / (self._ground_tau + span)
         bn, be, bd = self.bias_ned
         self.bias_ned = (_clamp(bn + gain * (mean_north - measured.north_m_s - bn), self._limit),
                          _clamp(be + gain * (mean_east - measured.east_m_s - be), self._limit),

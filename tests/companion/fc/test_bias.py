@@ -85,6 +85,16 @@ def test_the_camera_s_ground_velocity_takes_over_from_a_wandering_position() -> 
     assert worst(camera=True) < 0.01
 
 
+def test_the_camera_s_measurements_follow_a_swing_of_the_error_within_half_a_second() -> None:
+    """PX4 SIH's velocity error swings by up to 0.8 m/s in two seconds: what the observer lags
+    behind it, the vehicle drifts by (the autopilot adds its own 0.4-0.55 s)."""
+    observer = VelocityBiasObserver()
+    _hover_with_a_wandering_position(observer, (0.0, 0.0), 3.0, camera=True)
+    errors = _hover_with_a_wandering_position(observer, (0.4, -0.4), 0.45, camera=True, t0=3.0)
+    north, east = errors[-1]  # observer minus the new error, after two measurements
+    assert abs(north) < 0.06 and abs(east) < 0.06
+
+
 def test_a_camera_measurement_holds_for_a_while_then_the_position_takes_over_again() -> None:
     observer = VelocityBiasObserver()
     _hover_with_a_wandering_position(observer, (0.3, -0.2), 5.0, camera=True)
