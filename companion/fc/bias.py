@@ -25,11 +25,17 @@ from dataclasses import dataclass
 from companion.fc.telemetry import Telemetry
 
 TIME_CONSTANT_S = 0.5   # low-pass of the error from the position estimate (its wander)
-# ... and from the camera's measurements, which are sharp: the error swings by up to 0.8 m/s in
-# two seconds on PX4 SIH, and PX4 makes a correction 0.4-0.55 s late on top, so the observer's
-# own lag is what the correction loses. On the `--estimator px4-sih` stand-in (20 trials, seed 0)
-# 0.5 s -> 0.1 s: mean time 22.5 -> 18.3 s, RMSE at contact 0.073 / 0.102 -> 0.055 / 0.059 m.
-GROUND_TIME_CONSTANT_S = 0.1
+# The camera's measurements are sharp, and how closely to follow them depends on the autopilot:
+# PX4 SIH's error swings by up to 0.8 m/s in two seconds, and PX4 makes a correction 0.4-0.55 s
+# late on top, so there the observer's own lag is what the correction loses; ArduCopter's
+# estimate is consistent, and following the camera closely only passes its noise on (a vehicle
+# that makes all of a correction jiggles by it). So the gain is a Kalman filter's for an error
+# that wanders: 1 - noise^2 / (mean square of the innovations), between these time constants.
+# Real PX4 SIH, 20 trials: 0.5 s -> 0.1 s took the mean time from 32.8 to 25.7 s; real
+# ArduCopter at 0.1 s: 15.4 -> 18.5 s over 13 paired trials (docs/real_autopilots.md).
+GROUND_TIME_CONSTANTS_S = (0.1, 0.5)   # the error moving .. only noise
+GROUND_NOISE_M_S = 0.05  # the camera's velocity error (within 0.01-0.04 m/s below 3 m)
+GROUND_SPREAD_S = 2.0    # the innovations' mean square is taken over about this long
 LIMIT_M_S = 1.0         # at most this much correction per axis (PX4 SIH: up to 0.6 seen)
 _MAX_GAP_S = 0.5        # position samples further apart than this restart the estimate
 GROUND_HOLD_S = 3.0     # a camera measurement stands this long over the position estimate's
@@ -56,11 +62,13 @@ class VelocityBiasObserver:
 
     def __init__(self, time_constant_s: float = TIME_CONSTANT_S,
                  limit_m_s: float = LIMIT_M_S,
-                 ground_time_constant_s: float = GROUND_TIME_CONSTANT_S) -> None:
-        if not (time_constant_s > 0 and ground_time_constant_s > 0 and limit_m_s >= 0):
-            raise ValueError("the time constants must be > 0 and limit_m_s >= 0")
+                 ground_time_constants_s: tuple[float, float] = GROUND_TIME_CONSTANTS_S) -> None:
+        fast, slow = ground_time_constants_s
+        if not (time_constant_s > 0 and 0 < fast <= slow and limit_m_s >= 0):
+            raise ValueError("the time constants must be > 0 (the camera's fast one first) "
+                             "and limit_m_s >= 0")
         self._tau = time_constant_s
-        self._ground_tau = ground_time_constant_s
+        self._ground_taus = (fast, slow)
         self._limit = limit_m_s
         self.reset()
 
@@ -70,6 +78,7 @@ class VelocityBiasObserver:
             = None
         self._estimates: deque[tuple[float, float, float]] = deque(maxlen=_ESTIMATES_KEPT)
         self._ground_until_s = -math.inf
+        self._innovation_square = GROUND_NOISE_M_S ** 2  # (m/s)^2: mean of the axes' squares
 
     def update(self, telemetry: Telemetry) -> None:
         """Take the newest position sample, if there is one since the last call."""
@@ -105,11 +114,14 @@ class VelocityBiasObserver:
             return
         mean_north = sum(v[0] for v in inside) / len(inside)
         mean_east = sum(v[1] for v in inside) / len(inside)
-        gain = span / (self._ground_tau + span)
         bn, be, bd = self.bias_ned
-        self.bias_ned = (_clamp(bn + gain * (mean_north - measured.north_m_s - bn), self._limit),
-                         _clamp(be + gain * (mean_east - measured.east_m_s - be), self._limit),
-                         bd)
+        north, east = mean_north - measured.north_m_s - bn, mean_east - measured.east_m_s - be
+        self._innovation_square += span / (GROUND_SPREAD_S + span) * (
+            (north * north + east * east) / 2.0 - self._innovation_square)
+        fast, slow = (span / (tau + span) for tau in self._ground_taus)
+        gain = min(max(1.0 - GROUND_NOISE_M_S ** 2 / self._innovation_square, slow), fast)
+        self.bias_ned = (_clamp(bn + gain * north, self._limit),
+                         _clamp(be + gain * east, self._limit), bd)
         self._ground_until_s = measured.to_s + GROUND_HOLD_S
 
     def body(self, yaw_rad: float) -> tuple[float, float, float]:

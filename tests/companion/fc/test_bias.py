@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 from vehicle_flight import fly_for
@@ -93,6 +94,21 @@ def test_the_camera_s_measurements_follow_a_swing_of_the_error_within_half_a_sec
     errors = _hover_with_a_wandering_position(observer, (0.4, -0.4), 0.45, camera=True, t0=3.0)
     north, east = errors[-1]  # observer minus the new error, after two measurements
     assert abs(north) < 0.06 and abs(east) < 0.06
+
+
+def test_a_consistent_estimate_passes_on_little_of_the_camera_s_noise() -> None:
+    """ArduCopter's estimate is consistent: following each noisy measurement closely would only
+    make a vehicle that answers all of a correction jiggle."""
+    rng = np.random.default_rng(3)
+    observer, read = VelocityBiasObserver(), []
+    for i in range(600):  # 120 s, a measurement every 0.2 s off by 0.04 m/s rms per axis
+        t = 0.2 * i
+        for k in range(6):
+            observer.update(_telemetry(t + k / 30, (0.0, 0.0, -5.0), (0.0, 0.0, 0.0)))
+        observer.update_ground_velocity(GroundVelocity(t - 0.2, t, *rng.normal(0.0, 0.04, 2)))
+        read.append(observer.bias_ned[:2])
+    rms = float(np.sqrt(np.mean(np.square(read[50:]))))
+    assert rms < 0.021  # 0.028 if each measurement counted for two thirds
 
 
 def test_a_camera_measurement_holds_for_a_while_then_the_position_takes_over_again() -> None:
