@@ -107,12 +107,12 @@ def fly_trial(rig_config: RigConfig, start: StartPose, *, seed: int = 0,
         from companion.faults.crash import fly_with_companion_crash
 
         return fly_with_companion_crash(rig_config, start, seed, progress)
-    wall0 = time.monotonic()
-    retries = 0
+    retries, failed_wall_s = 0, 0.0  # the attempts whose rig failed count in the wall time
     while True:
+        attempt0 = time.monotonic()
         try:
             result, began = _fly_on_a_fresh_rig(rig_config, start, seed, session, progress,
-                                                on_rig, view, label)
+                                                on_rig, view, label, retries, failed_wall_s)
         except RigStartError as exc:
             if rig_config.launch is None or retries == RIG_RETRIES:
                 raise
@@ -122,11 +122,10 @@ def fly_trial(rig_config: RigConfig, start: StartPose, *, seed: int = 0,
                 break
             reason = result.reason
         retries += 1
+        failed_wall_s += time.monotonic() - attempt0
         log.warning("the rig failed before the landing began (%s); a fresh %s SITL flies "
                     "the trial again (%d of %d)", reason, rig_config.launch, retries, RIG_RETRIES)
         _keep_failed_recording(rig_config, retries)
-    result.rig_retries = retries
-    result.wall_s = time.monotonic() - wall0
     return result
 
 
@@ -143,8 +142,10 @@ def _keep_failed_recording(rig_config: RigConfig, attempt: int) -> None:
 def _fly_on_a_fresh_rig(rig_config: RigConfig, start: StartPose, seed: int,
                         session: SessionConfig | None, progress: Progress | None,
                         on_rig: Callable[[Rig], None] | None, view: ViewSink | None,
-                        label: str) -> tuple[LandingResult, bool]:
-    """One trial on a rig opened for it; the result, and whether the DUT was triggered."""
+                        label: str, retries: int,
+                        failed_wall_s: float) -> tuple[LandingResult, bool]:
+    """One trial on a rig opened for it; the result (counting ``retries`` earlier attempts
+    whose rigs failed, and their ``failed_wall_s``), and whether the DUT was triggered."""
     wall0 = time.monotonic()
     with open_rig(rig_config, seed) as rig:
         if on_rig:
@@ -158,8 +159,9 @@ def _fly_on_a_fresh_rig(rig_config: RigConfig, start: StartPose, seed: int,
             if feed is not None:
                 feed.close("interrupted" if result is None else
                            result.outcome + (f" ({result.reason})" if result.reason else ""))
-        result.wall_s = time.monotonic() - wall0
-        if rig.recording is not None:  # again, now with the wall time
+        result.wall_s = time.monotonic() - wall0 + failed_wall_s
+        result.rig_retries = retries
+        if rig.recording is not None:  # again, now with the wall time and the retries
             rig.recording.write_result(result.to_json_dict())
     return result, flight.landing_began
 

@@ -32,7 +32,7 @@ TIME_CONSTANT_S = 0.5   # low-pass of the error from the position estimate (its 
 # that makes all of a correction jiggles by it). So the gain is a Kalman filter's for an error
 # that wanders: 1 - noise^2 / (mean square of the innovations), between these time constants.
 # Real PX4 SIH, 20 trials: 0.5 s -> 0.1 s took the mean time from 32.8 to 25.7 s; real
-# ArduCopter at 0.1 s: 15.4 -> 18.5 s over 13 paired trials (docs/real_autopilots.md).
+# ArduCopter at 0.1 s: 15.4 -> 18.6 s over 15 paired trials (docs/real_autopilots.md).
 GROUND_TIME_CONSTANTS_S = (0.1, 0.5)   # the error moving .. only noise
 GROUND_NOISE_M_S = 0.05  # the camera's velocity error (within 0.01-0.04 m/s below 3 m)
 GROUND_SPREAD_S = 2.0    # the innovations' mean square is taken over about this long

@@ -74,9 +74,10 @@ def test_land_on_a_sitl_the_rig_starts(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_a_sitl_that_dies_before_the_landing_begins_is_started_afresh() -> None:
+def test_a_sitl_that_dies_before_the_landing_begins_is_started_afresh(tmp_path: Path) -> None:
     """The first SITL is killed as the take-off begins (PX4 SIH's sensors once stopped there):
-    no landing was tried, so a fresh SITL flies the trial, and the result says so."""
+    no landing was tried, so a fresh SITL flies the trial, and the result and its recording say
+    so; the failed attempt's recording is kept beside it."""
     rigs = []  # the SITLs' process ids
 
     def kill_at_take_off(rig) -> None:
@@ -91,11 +92,15 @@ def test_a_sitl_that_dies_before_the_landing_begins_is_started_afresh() -> None:
 
         rig.fc.takeoff = dying
 
-    result = fly_trial(RigConfig(launch="builtin"), StartPose.parse("1,-1,5,30"), seed=3,
-                       on_rig=kill_at_take_off)
+    record = tmp_path / "trial"
+    result = fly_trial(RigConfig(launch="builtin", record=str(record), record_frames=False),
+                       StartPose.parse("1,-1,5,30"), seed=3, on_rig=kill_at_take_off)
     assert len(rigs) == 2 and rigs[0] != rigs[1]
     assert result.succeeded, result.reason
     assert result.rig_retries == 1 and result.to_json_dict()["rig_retries"] == 1
+    recorded = json.loads((record / "result.json").read_text())
+    assert recorded["rig_retries"] == 1 and recorded["wall_s"] == result.to_json_dict()["wall_s"]
+    assert (tmp_path / "trial-rig-failure-1").is_dir()
 
 
 @pytest.mark.slow
