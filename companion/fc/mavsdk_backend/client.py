@@ -39,7 +39,9 @@ from mavsdk.asyncio.plugins.offboard import (OffboardAsync, OffboardError, Posit
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 from companion.clock import Clock
+from companion.fc import optical_flow
 from companion.fc.base import GROUND_TRUTH_RATE_HZ, TRACE, FlightController
+from companion.fc.bias import GroundVelocity
 from companion.fc.errors import (FlightControllerConnectionError, FlightControllerError,
                                  FlightControllerTimeout, ModeChangeError, NotConnectedError)
 from companion.fc.ground_truth import GROUND_TRUTH_MESSAGES
@@ -69,6 +71,7 @@ _TAKEOFF_MIN_M = 1.0
 _WATCHDOG_PERIOD_S = 0.1  # wall clock: how soon a stalled caller's setpoint is zeroed
 _PACE_SLACK_S = 0.5       # behind real time by more than this: start pacing afresh
 _ZERO = VelocityTarget(0.0, 0.0, 0.0, 0.0, 0.0)
+_ANNOUNCE_PERIOD_S = 1.0  # the camera's flow sensor, announced while disarmed (optical_flow.py)
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
 
 
@@ -132,6 +135,7 @@ class MavsdkFlightController(FlightController):
         self._target_lock = threading.Lock()
         self._target: Target | None = None
         self._last_sent_s = -math.inf
+        self._last_announced_s = -math.inf
         self._stale_reported = False
         self._pace_origin: tuple[float, float] | None = None  # (wall, clock) pacing reference
         self._closed = False
@@ -261,6 +265,27 @@ class MavsdkFlightController(FlightController):
         now = self.clock.now()
         if self._target is not None and now - self._last_sent_s >= self._period_s:
             self._send(now, wait=False)
+        if (self._personality is not None and self._personality.fuses_optical_flow
+                and self.telemetry.armed is False
+                and now - self._last_announced_s >= _ANNOUNCE_PERIOD_S):
+            self._last_announced_s = now
+            self._send_direct("OPTICAL_FLOW_RAD", optical_flow.announcement(now))
+
+    def _share_ground_velocity(self, measured: GroundVelocity) -> None:
+        """To PX4 as OPTICAL_FLOW_RAD (companion/fc/optical_flow.py), through MAVSDK's
+        MavlinkDirect plugin: MAVSDK has no flow call of its own."""
+        pose = self.telemetry.pose
+        if self._personality is None or not self._personality.fuses_optical_flow or pose is None:
+            return
+        fields = optical_flow.flow_fields(measured, pose.yaw_rad)
+        if fields is not None:
+            self._send_direct("OPTICAL_FLOW_RAD", fields)
+
+    def _send_direct(self, name: str, fields: dict[str, float | int]) -> None:
+        """Hand a message to MAVSDK without waiting for it (a failure is logged)."""
+        message = MavlinkMessage(message_name=name, fields_json=json.dumps(fields))
+        self._runner.submit(self._direct.send_message(message)).add_done_callback(
+            _log_failed_send)
 
     async def _watchdog(self) -> None:
         """On the loop thread: once nobody renews the velocity target, hand MAVSDK a zero (what
@@ -585,4 +610,4 @@ class MavsdkFlightController(FlightController):
 
 def _log_failed_send(future: concurrent.futures.Future) -> None:
     if not future.cancelled() and future.exception() is not None:
-        logger.warning("a re-sent setpoint failed: %s", future.exception())
+        logger.warning("a message handed to MAVSDK failed: %s", future.exception())

@@ -18,6 +18,7 @@ from typing import Mapping
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion.clock import Clock
+from companion.fc import optical_flow
 from companion.fc.base import GROUND_TRUTH_RATE_HZ, TRACE, FlightController
 from companion.fc.bias import GroundVelocity
 from companion.fc.errors import (CommandRejected, CommandTimeout, FlightControllerError,
@@ -277,34 +278,22 @@ class PymavlinkFlightController(FlightController):
             personality = self._personality
             if (personality is not None and personality.fuses_optical_flow
                     and not self.telemetry.armed):
-                # PX4 takes a new sensor on only while disarmed: the camera's flow sensor says
-                # it is there, with no flow yet (quality 0), until the vehicle arms
-                self._mav.optical_flow_rad_send(int(now * 1e6), 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                                0, 0, 0, -1.0)
+                # PX4 takes a new sensor on only while disarmed (companion/fc/optical_flow.py)
+                self._mav.optical_flow_rad_send(**optical_flow.announcement(now))
             self._last_heartbeat_s = now
         if self._stream is not None:
             self._stream.service(now)
 
     def _share_ground_velocity(self, measured: GroundVelocity) -> None:
-        """To PX4 as OPTICAL_FLOW_RAD, which its EKF2 fuses by default (EKF2_OF_CTRL 1; the
-        flow in the body frame, SENS_FLOW_ROT 0): the ground's angular motion with the body's
-        rotation already taken out, so the gyro integrals are zero. ArduPilot fuses it only when
-        set up for a MAVLink flow sensor (FLOW_TYPE 5), which the companion does not do."""
+        """To PX4 as OPTICAL_FLOW_RAD (companion/fc/optical_flow.py). ArduPilot fuses it only
+        when set up for a MAVLink flow sensor (FLOW_TYPE 5), which the companion does not do."""
         pose = self.telemetry.pose
-        span_s = measured.to_s - measured.from_s
         personality = self._personality
-        if (personality is None or not personality.fuses_optical_flow or pose is None
-                or not span_s > 0
-                or not math.isfinite(measured.height_m) or measured.height_m <= 0):
+        if personality is None or not personality.fuses_optical_flow or pose is None:
             return
-        c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
-        forward = measured.north_m_s * c + measured.east_m_s * s
-        right = -measured.north_m_s * s + measured.east_m_s * c
-        # PX4 (VehicleOpticalFlow): forward = h * flow_y / dt, right = -h * flow_x / dt
-        angle = span_s / measured.height_m
-        self._mav.optical_flow_rad_send(
-            round(measured.to_s * 1e6), 0, round(span_s * 1e6), -right * angle, forward * angle,
-            0.0, 0.0, 0.0, 0, round(255 * measured.quality), 0, -1.0)
+        fields = optical_flow.flow_fields(measured, pose.yaw_rad)
+        if fields is not None:
+            self._mav.optical_flow_rad_send(**fields)
 
     def _velocity_correction(self, body: bool) -> tuple[float, float, float]:
         """Added to setpoints: the autopilot's velocity-estimate error (bias.py), in the body

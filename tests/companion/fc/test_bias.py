@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -152,15 +153,20 @@ def _share_a_ground_velocity(fc, peer) -> list:
     """Facing east at 2 m, the camera measures 0.2 m/s north and 0.1 m/s east over 0.2 s."""
     for i in range(30):
         peer.mav.local_position_ned_send(i * 33, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0)
-        peer.mav.attitude_send(i * 33, 0.0, 0.0, math.pi / 2, 0.0, 0.0, 0.0)
+        peer.mav.attitude_send(i * 33, 0.0, 0.0, math.pi / 2, 0.0, 0.0, 0.0)  # pymavlink's
+        peer.mav.attitude_quaternion_send(i * 33, math.cos(math.pi / 4), 0.0, 0.0,
+                                          math.sin(math.pi / 4), 0.0, 0.0, 0.0)  # MAVSDK's
         fly_for(fc, 1 / 30)
     fc.observe_ground_velocity(GroundVelocity(0.8, 1.0, 0.2, 0.1, height_m=2.0, quality=0.9))
-    fly_for(fc, 0.1)
+    for _ in range(20):  # MAVSDK sends from its own thread: give it wall time too
+        fly_for(fc, 0.1)
+        time.sleep(0.01)
     return [m for _, m in peer.messages("OPTICAL_FLOW_RAD") if m.quality > 0]
 
 
-def test_px4_is_told_the_camera_s_ground_velocity_as_optical_flow(scripted) -> None:
-    fc, peer = scripted()
+@pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
+def test_px4_is_told_the_camera_s_ground_velocity_as_optical_flow(scripted, backend) -> None:
+    fc, peer = scripted(backend=backend)
     # before arming, the sensor announces itself (PX4 takes new sensors only while disarmed)
     fly_for(fc, 1.5)
     assert [m.quality for _, m in peer.messages("OPTICAL_FLOW_RAD")][:1] == [0]
@@ -168,12 +174,26 @@ def test_px4_is_told_the_camera_s_ground_velocity_as_optical_flow(scripted) -> N
     # facing east: 0.1 m/s forward, 0.2 m/s to the left; PX4 reads forward = h * flow_y / dt
     # and right = -h * flow_x / dt
     assert flow.integration_time_us == 200_000 and flow.quality == round(0.9 * 255)
+    assert flow.time_usec == 1_000_000  # when the camera's span ended
     assert flow.integrated_y == pytest.approx(0.1 * 0.2 / 2.0, abs=1e-6)
     assert flow.integrated_x == pytest.approx(0.2 * 0.2 / 2.0, abs=1e-6)
     assert (flow.integrated_xgyro, flow.integrated_ygyro, flow.integrated_zgyro) == (0, 0, 0)
 
 
-def test_ardupilot_is_not_told_it(scripted) -> None:
-    fc, peer = scripted(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, custom_mode=5)
+@pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
+def test_once_armed_the_sensor_is_no_longer_announced(scripted, backend) -> None:
+    fc, peer = scripted(backend=backend)
+    peer.armed = True
+    peer.send_heartbeat()
+    fly_for(fc, 1.0)  # the armed HEARTBEAT has been read by now
+    t0 = peer.t
+    fly_for(fc, 2.5)
+    assert [t for t, _ in peer.messages("OPTICAL_FLOW_RAD") if t > t0] == []
+
+
+@pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
+def test_ardupilot_is_not_told_it(scripted, backend) -> None:
+    fc, peer = scripted(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, custom_mode=5,
+                        backend=backend)
     assert _share_a_ground_velocity(fc, peer) == []
     assert peer.messages("OPTICAL_FLOW_RAD") == []
