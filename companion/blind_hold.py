@@ -7,6 +7,11 @@ knows it best: the autopilot's estimate less the error the camera measured in it
 (``FlightController.true_velocity_ned``, companion/fc/bias.py; the camera keeps measuring down
 to 0.3 m), and steers back by what it has summed. Not the autopilot's position estimate: PX4's
 converges on the truth at up to 0.25 m/s, a motion that is not the vehicle's.
+
+It also brakes the motion itself (``DAMPING``): on real PX4 the DUT handed over while the
+vehicle still moved at up to 0.19 m/s sideways (a correction under way: 20 recorded landings,
+docs/real_autopilots.md), and with PX4 making a command 0.3 s late and 63 % of it in 0.9 s, a
+zero setpoint alone let it run on for most of the blind second, 0.1-0.2 m.
 """
 
 from __future__ import annotations
@@ -15,17 +20,20 @@ import math
 
 GAIN_PER_S = 2.5     # velocity back per metre gone (the PX4 personality makes 63 % of a step in
 LIMIT_M_S = 0.5      # 0.9 s: a gain of 1 gave back less of a gust within the second)
+DAMPING = 1.0        # velocity against the motion, per m/s of it
 MAX_STEP_S = 0.2     # a longer gap between velocities is not integrated across
 
 
 class BlindHold:
     """Feed :meth:`track` every poll; :meth:`velocity_body` is the way back."""
 
-    def __init__(self, gain_per_s: float = GAIN_PER_S, limit_m_s: float = LIMIT_M_S) -> None:
-        if not (gain_per_s >= 0 and limit_m_s >= 0):
-            raise ValueError("gain_per_s and limit_m_s must be >= 0")
+    def __init__(self, gain_per_s: float = GAIN_PER_S, limit_m_s: float = LIMIT_M_S,
+                 damping: float = DAMPING) -> None:
+        if not (gain_per_s >= 0 and limit_m_s >= 0 and damping >= 0):
+            raise ValueError("gain_per_s, limit_m_s and damping must be >= 0")
         self._gain = gain_per_s
         self._limit = limit_m_s
+        self._damping = damping
         self._last: tuple[float, tuple[float, float]] | None = None
         self.north_m = 0.0  # gone since the first velocity tracked
         self.east_m = 0.0
@@ -42,8 +50,11 @@ class BlindHold:
         self._last = (now_s, velocity_ne)
 
     def velocity_body(self, yaw_rad: float) -> tuple[float, float]:
-        """(forward, right) back toward the hand-over's place, bounded, at heading ``yaw_rad``."""
-        north, east = -self._gain * self.north_m, -self._gain * self.east_m
+        """(forward, right) back toward the hand-over's place and against the motion, bounded,
+        at heading ``yaw_rad``."""
+        moving_north, moving_east = (0.0, 0.0) if self._last is None else self._last[1]
+        north = -self._gain * self.north_m - self._damping * moving_north
+        east = -self._gain * self.east_m - self._damping * moving_east
         speed = math.hypot(north, east)
         if speed > self._limit:
             north, east = north * self._limit / speed, east * self._limit / speed

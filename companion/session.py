@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from companion.blind_hold import DAMPING as BLIND_HOLD_DAMPING
 from companion.blind_hold import GAIN_PER_S as BLIND_HOLD_GAIN
 from companion.blind_hold import BlindHold
 from companion.campaign.starts import StartPose
@@ -66,6 +67,7 @@ class SessionConfig:
     # SIH drifts about 0.1 m/s meanwhile; 0.7, PX4's MPC_LAND_SPEED, added 10 % more error)
     blind_hold_gain: float = BLIND_HOLD_GAIN  # 1/s: meanwhile back to where `l:` came, by the
     # vehicle's true motion (companion/blind_hold.py); 0: straight down
+    blind_hold_damping: float = BLIND_HOLD_DAMPING  # ... and against that motion, per m/s
     trajectory_every_s: float = 0.2
     silent_dut_timeout_s: float = 0.05  # wall wait per frame once the DUT has stopped answering
     land_plausible_below_m: float = 2.0  # an `l:` from higher up (the DUT's H_L is 0.9 m) is
@@ -562,7 +564,7 @@ class LandingSession:
         deadline = rig.clock.now() + cfg.touchdown_timeout_s
         next_sample = rig.clock.now()
         contact_s, contact = None, None
-        hold = BlindHold(cfg.blind_hold_gain)
+        hold = BlindHold(cfg.blind_hold_gain, damping=cfg.blind_hold_damping)
         while rig.clock.now() < deadline:
             hold.track(rig.clock.now(), rig.fc.true_velocity_ned())
             heading = rig.fc.telemetry.pose

@@ -23,7 +23,7 @@ def test_it_sums_the_velocity_into_how_far_the_vehicle_has_gone():
 
 
 def test_no_motion_before_two_velocities_nor_across_a_gap_or_a_missing_one():
-    hold = BlindHold()
+    hold = BlindHold(damping=0.0)
     hold.track(0.0, (1.0, 1.0))
     assert (hold.north_m, hold.east_m) == (0.0, 0.0)
     hold.track(0.02, None)                    # no telemetry yet: nothing is summed
@@ -34,7 +34,7 @@ def test_no_motion_before_two_velocities_nor_across_a_gap_or_a_missing_one():
 
 @given(st.floats(-math.pi, math.pi), st.floats(0.001, 0.1), st.floats(-math.pi, math.pi))
 def test_the_way_back_points_back_in_the_body_frame_and_is_bounded(bearing, speed, yaw):
-    hold = BlindHold()
+    hold = BlindHold(damping=0.0)
     velocity = (speed * math.cos(bearing), speed * math.sin(bearing))
     hold.track(0.0, velocity)
     hold.track(0.1, velocity)                 # gone 0.1 * speed along the bearing
@@ -48,14 +48,27 @@ def test_the_way_back_points_back_in_the_body_frame_and_is_bounded(bearing, spee
     assert abs(back_north * velocity[1] - back_east * velocity[0]) < 1e-9
 
 
+def test_it_brakes_a_motion_before_any_distance_is_gone():
+    """Handed over while still moving 0.15 m/s east (as on real PX4): at once it asks for as
+    much against it, facing north (east is to the right); then the way back adds to that."""
+    hold = BlindHold()
+    hold.track(0.0, (0.0, 0.15))
+    assert hold.velocity_body(0.0) == pytest.approx((0.0, -0.15))
+    hold.track(0.2, (0.0, 0.15))              # 0.03 m gone
+    assert hold.velocity_body(0.0) == pytest.approx((0.0, -0.15 - 2.5 * 0.03))
+    assert BlindHold(damping=0.0).velocity_body(0.0) == (0.0, 0.0)
+
+
 def test_far_off_it_asks_for_no_more_than_the_limit_and_a_zero_gain_for_nothing():
     hold = BlindHold()
     hold.track(0.0, (5.0, 0.0))
     hold.track(0.2, (5.0, 0.0))               # 1 m gone
     assert hold.velocity_body(0.0) == pytest.approx((-LIMIT_M_S, 0.0))
-    off = BlindHold(gain_per_s=0.0)
+    off = BlindHold(gain_per_s=0.0, damping=0.0)
     off.track(0.0, (5.0, 0.0))
     off.track(0.2, (5.0, 0.0))
     assert off.velocity_body(1.0) == (0.0, 0.0)
     with pytest.raises(ValueError):
         BlindHold(gain_per_s=-1.0)
+    with pytest.raises(ValueError):
+        BlindHold(damping=-1.0)

@@ -59,6 +59,22 @@ def test_touchdown_too_fast_is_a_crash():
     assert result.error_x_m is not None           # where it came down is still measured
 
 
+def _after_the_handover(rig, act) -> None:
+    """Call ``act`` once, at the first blind command after the DUT said `l:` (it stopped
+    running after it had run)."""
+    send = rig.fc.send_velocity_body
+    state = {"ran": False, "done": False}
+
+    def send_and_act(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s=0.0):
+        state["ran"] = state["ran"] or rig.dut.running
+        if state["ran"] and not rig.dut.running and not state["done"]:
+            state["done"] = True
+            act()
+        return send(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s)
+
+    rig.fc.send_velocity_body = send_and_act
+
+
 def test_a_touchdown_outside_the_ring_is_off_the_pad_not_a_success():
     """A squall in the blind last metre (after `l:`) blows the vehicle off the pad: it lands and
     disarms, but a landing beside the pad is not a landing on it."""
@@ -66,14 +82,8 @@ def test_a_touchdown_outside_the_ring_is_off_the_pad_not_a_success():
 
     def squall_after_handover(rig) -> None:
         rigs.append(rig)
-        send = rig.fc.send_velocity_body
-
-        def send_then_blow(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s=0.0):
-            if (forward_m_s, right_m_s, down_m_s) == (0.0, 0.0, SessionConfig().final_descent_m_s):
-                rig.vehicle.params = replace(rig.vehicle.params, wind_ned_mps=(0.0, 10.0, 0.0))
-            return send(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s)
-
-        rig.fc.send_velocity_body = send_then_blow
+        _after_the_handover(rig, lambda: setattr(rig.vehicle, "params", replace(
+            rig.vehicle.params, wind_ned_mps=(0.0, 10.0, 0.0))))
 
     result = fly_trial(RigConfig(), START, seed=8, session=SessionConfig(),
                        on_rig=squall_after_handover)
@@ -85,15 +95,8 @@ def test_a_touchdown_outside_the_ring_is_off_the_pad_not_a_success():
 def _blown_in_the_last_metre(session: SessionConfig):
     """A steady 4 m/s crosswind from the hand-over on: (result, how far it moved after `l:`)."""
     def crosswind_after_handover(rig) -> None:
-        send = rig.fc.send_velocity_body
-
-        def send_in_wind(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s=0.0):
-            # the first blind command holds where it is (the DUT never sends exactly this)
-            if (forward_m_s, right_m_s, down_m_s) == (0.0, 0.0, session.final_descent_m_s):
-                rig.vehicle.params = replace(rig.vehicle.params, wind_ned_mps=(0.0, 4.0, 0.0))
-            return send(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s)
-
-        rig.fc.send_velocity_body = send_in_wind
+        _after_the_handover(rig, lambda: setattr(rig.vehicle, "params", replace(
+            rig.vehicle.params, wind_ned_mps=(0.0, 4.0, 0.0))))
 
     result = fly_trial(RigConfig(), START, seed=8, session=session,
                        on_rig=crosswind_after_handover)
@@ -108,7 +111,8 @@ def test_the_last_metre_steers_back_to_where_the_hand_over_was():
     personality's velocity loop makes 63 % of a command in 0.9 s, so within the last metre's
     second it can take back only part of the push)."""
     held, held_m = _blown_in_the_last_metre(SessionConfig())
-    drifted, drifted_m = _blown_in_the_last_metre(SessionConfig(blind_hold_gain=0.0))
+    drifted, drifted_m = _blown_in_the_last_metre(SessionConfig(blind_hold_gain=0.0,
+                                                                   blind_hold_damping=0.0))
     assert held.handover_error == drifted.handover_error  # the same landing until `l:`
     assert drifted_m > 0.3 and held_m < 0.8 * drifted_m
 
