@@ -9,7 +9,7 @@ to 0.3 m), and steers back by what it has summed. Not the autopilot's position e
 converges on the truth at up to 0.25 m/s, a motion that is not the vehicle's.
 
 It also brakes the motion itself (``DAMPING``): on real PX4 the DUT handed over while the
-vehicle still moved at up to 0.19 m/s sideways (a correction under way: 20 recorded landings,
+vehicle still moved at up to 0.14 m/s sideways (a correction under way: 20 recorded landings,
 docs/real_autopilots.md), and with PX4 making a command 0.3 s late and 63 % of it in 0.9 s, a
 zero setpoint alone let it run on for most of the blind second, 0.1-0.2 m.
 """

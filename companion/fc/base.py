@@ -15,6 +15,7 @@ from collections.abc import Callable
 from types import TracebackType
 
 from companion.clock import Clock
+from companion.fc import optical_flow
 from companion.fc.bias import GroundVelocity, VelocityBiasObserver
 from companion.fc.errors import CommandRejected, FlightControllerTimeout
 from companion.fc.telemetry import LandedState, Telemetry
@@ -77,7 +78,23 @@ class FlightController(ABC):
         return velocity[0] - north_error, velocity[1] - east_error
 
     def _share_ground_velocity(self, measured: GroundVelocity) -> None:
-        """Pass the camera's measurement on to an autopilot that fuses it (pymavlink: PX4)."""
+        """Pass the camera's measurement on, as OPTICAL_FLOW_RAD, to an autopilot that fuses it
+        (PX4; ArduPilot only when set up for a MAVLink flow sensor, FLOW_TYPE 5, which the
+        companion does not do): companion/fc/optical_flow.py."""
+        pose = self.telemetry.pose
+        if pose is None or not self._fuses_optical_flow:
+            return
+        fields = optical_flow.flow_fields(measured, pose.yaw_rad)
+        if fields is not None:
+            self._send_optical_flow(fields)
+
+    @property
+    def _fuses_optical_flow(self) -> bool:
+        """Whether the connected autopilot fuses the companion's OPTICAL_FLOW_RAD."""
+        return False
+
+    def _send_optical_flow(self, fields: dict[str, float | int]) -> None:
+        """Send OPTICAL_FLOW_RAD with ``fields`` (a backend whose autopilot fuses it)."""
 
     def record_mavlink(self, sink: Callable[[bytes], None] | None) -> bool:
         """Show every MAVLink packet sent and received to ``sink`` (None: stop); False when

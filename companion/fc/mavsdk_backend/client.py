@@ -41,7 +41,6 @@ from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from companion.clock import Clock
 from companion.fc import optical_flow
 from companion.fc.base import GROUND_TRUTH_RATE_HZ, TRACE, FlightController
-from companion.fc.bias import GroundVelocity
 from companion.fc.errors import (FlightControllerConnectionError, FlightControllerError,
                                  FlightControllerTimeout, ModeChangeError, NotConnectedError)
 from companion.fc.ground_truth import GROUND_TRUTH_MESSAGES
@@ -265,25 +264,19 @@ class MavsdkFlightController(FlightController):
         now = self.clock.now()
         if self._target is not None and now - self._last_sent_s >= self._period_s:
             self._send(now, wait=False)
-        if (self._personality is not None and self._personality.fuses_optical_flow
-                and self.telemetry.armed is False
+        if (self._fuses_optical_flow and self.telemetry.armed is False
                 and now - self._last_announced_s >= _ANNOUNCE_PERIOD_S):
             self._last_announced_s = now
-            self._send_direct("OPTICAL_FLOW_RAD", optical_flow.announcement(now))
+            self._send_optical_flow(optical_flow.announcement(now))
 
-    def _share_ground_velocity(self, measured: GroundVelocity) -> None:
-        """To PX4 as OPTICAL_FLOW_RAD (companion/fc/optical_flow.py), through MAVSDK's
-        MavlinkDirect plugin: MAVSDK has no flow call of its own."""
-        pose = self.telemetry.pose
-        if self._personality is None or not self._personality.fuses_optical_flow or pose is None:
-            return
-        fields = optical_flow.flow_fields(measured, pose.yaw_rad)
-        if fields is not None:
-            self._send_direct("OPTICAL_FLOW_RAD", fields)
+    @property
+    def _fuses_optical_flow(self) -> bool:
+        return self._personality is not None and self._personality.fuses_optical_flow
 
-    def _send_direct(self, name: str, fields: dict[str, float | int]) -> None:
-        """Hand a message to MAVSDK without waiting for it (a failure is logged)."""
-        message = MavlinkMessage(message_name=name, fields_json=json.dumps(fields))
+    def _send_optical_flow(self, fields: dict[str, float | int]) -> None:
+        """Through MAVSDK's MavlinkDirect plugin (MAVSDK has no flow call of its own), without
+        waiting for it (a failure is logged)."""
+        message = MavlinkMessage(message_name="OPTICAL_FLOW_RAD", fields_json=json.dumps(fields))
         self._runner.submit(self._direct.send_message(message)).add_done_callback(
             _log_failed_send)
 

@@ -20,7 +20,6 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion.clock import Clock
 from companion.fc import optical_flow
 from companion.fc.base import GROUND_TRUTH_RATE_HZ, TRACE, FlightController
-from companion.fc.bias import GroundVelocity
 from companion.fc.errors import (CommandRejected, CommandTimeout, FlightControllerError,
                                  FlightControllerTimeout, ModeChangeError, NotConnectedError)
 from companion.fc.ground_truth import GROUND_TRUTH_MESSAGES
@@ -275,25 +274,19 @@ class PymavlinkFlightController(FlightController):
         if now - self._last_heartbeat_s >= self._heartbeat_interval_s:
             self._mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
                                      mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)
-            personality = self._personality
-            if (personality is not None and personality.fuses_optical_flow
-                    and not self.telemetry.armed):
+            if self._fuses_optical_flow and not self.telemetry.armed:
                 # PX4 takes a new sensor on only while disarmed (companion/fc/optical_flow.py)
-                self._mav.optical_flow_rad_send(**optical_flow.announcement(now))
+                self._send_optical_flow(optical_flow.announcement(now))
             self._last_heartbeat_s = now
         if self._stream is not None:
             self._stream.service(now)
 
-    def _share_ground_velocity(self, measured: GroundVelocity) -> None:
-        """To PX4 as OPTICAL_FLOW_RAD (companion/fc/optical_flow.py). ArduPilot fuses it only
-        when set up for a MAVLink flow sensor (FLOW_TYPE 5), which the companion does not do."""
-        pose = self.telemetry.pose
-        personality = self._personality
-        if personality is None or not personality.fuses_optical_flow or pose is None:
-            return
-        fields = optical_flow.flow_fields(measured, pose.yaw_rad)
-        if fields is not None:
-            self._mav.optical_flow_rad_send(**fields)
+    @property
+    def _fuses_optical_flow(self) -> bool:
+        return self._personality is not None and self._personality.fuses_optical_flow
+
+    def _send_optical_flow(self, fields: dict[str, float | int]) -> None:
+        self._mav.optical_flow_rad_send(**fields)
 
     def _velocity_correction(self, body: bool) -> tuple[float, float, float]:
         """Added to setpoints: the autopilot's velocity-estimate error (bias.py), in the body
