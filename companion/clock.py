@@ -80,3 +80,26 @@ class LockstepClock(Clock):
             ahead_s = wall0 + (self._t - sim0) / self._pace - time.monotonic()
             if ahead_s > 0:
                 time.sleep(ahead_s)
+
+
+class Ticker:
+    """Wakes a loop once every ``period_s`` on ``clock``, however long each cycle's work took.
+
+    A camera's frames come on its own clock. Sleeping a whole period after each cycle's work
+    stretches every cycle by that work: in real time against PX4 SITL, 16 frames a second
+    instead of 25. A cycle that overran wakes the next at once, and the ticks it missed are
+    dropped, not caught up in a burst. In lockstep, where work takes no simulated time, it
+    sleeps exactly a period, as before.
+    """
+
+    def __init__(self, clock: Clock, period_s: float) -> None:
+        if not period_s > 0:
+            raise ValueError(f"period_s must be > 0, got {period_s}")
+        self._clock = clock
+        self._period = period_s
+        self._next = clock.now()
+
+    def wait(self) -> None:
+        """Sleep until the next tick (at once if it has passed)."""
+        self._next = max(self._next + self._period, self._clock.now())
+        self._clock.sleep(self._next - self._clock.now())

@@ -24,7 +24,7 @@ from companion.blind_hold import DAMPING as BLIND_HOLD_DAMPING
 from companion.blind_hold import GAIN_PER_S as BLIND_HOLD_GAIN
 from companion.blind_hold import BlindHold
 from companion.campaign.starts import StartPose
-from companion.clock import LockstepClock
+from companion.clock import LockstepClock, Ticker
 from companion.dut_link import DutLinkError, DutReply, DutTimeoutError
 from companion.faults import parse_faults
 from companion.fc import FlightControllerError, LandedState, Telemetry
@@ -46,6 +46,7 @@ log = logging.getLogger(__name__)
 Progress = Callable[[str], None]
 DISTANCE_FRESH_S = 0.5  # a DISTANCE_SENSOR older than this: the autopilot stopped publishing it
 DESCENDING_M_S = 0.1  # a setpoint down faster than this: the DUT is in its descent stage
+BLIND_PERIOD_S = 0.02  # the blind last metre streams its setpoints at 50 Hz
 ATTITUDES_KEPT = 250  # the autopilot's attitudes kept to match a delayed frame (seconds' worth)
 WARM_HEIGHTS_M = (8.0, 6.0, 4.5, 3.2, 2.4, 1.8, 1.4, 1.1, 0.9, 0.7)  # of the world warm-up
 RIG_RETRIES = 2  # fresh SITLs a trial may get when its rig fails before the landing begins
@@ -288,7 +289,7 @@ class LandingSession:
         rig, cfg, result = self.rig, self.config, self._result
         clock, safety = rig.clock, cfg.safety
         watchdog = SetpointWatchdog(safety, trigger_s)
-        period = 1.0 / rig.config.frame_rate_hz
+        frames = Ticker(clock, 1.0 / rig.config.frame_rate_hz)
         pad_seen_s = trigger_s
         next_sample = trigger_s
         retriggered_s = -math.inf
@@ -353,7 +354,7 @@ class LandingSession:
                                                     watchdog.trips))
             self._progress(f"t={now - trigger_s:5.1f}s alt={pose.altitude_m:5.2f}m "
                            f"setpoints={result.setpoints} watchdog={watchdog.trips}")
-            clock.sleep(period)
+            frames.wait()
 
     def _live_sample(self, t_s: float, pose: Pose, setpoint: Setpoint, watchdog: str,
                      trips: int) -> LiveSample:
@@ -565,6 +566,7 @@ class LandingSession:
         next_sample = rig.clock.now()
         contact_s, contact = None, None
         hold = BlindHold(cfg.blind_hold_gain, damping=cfg.blind_hold_damping)
+        ticks = Ticker(rig.clock, BLIND_PERIOD_S)
         while rig.clock.now() < deadline:
             hold.track(rig.clock.now(), rig.fc.true_velocity_ned())
             heading = rig.fc.telemetry.pose
@@ -586,7 +588,7 @@ class LandingSession:
                 self._sample(now, pose)
             if tel.landed_state == LandedState.ON_GROUND or tel.armed is False:
                 return (now if contact_s is None else contact_s), contact
-            rig.clock.sleep(0.02)
+            ticks.wait()
         # wait_landed() reports the timeout with where the vehicle is
         return (rig.clock.now() if contact_s is None else contact_s), contact
 
