@@ -452,7 +452,7 @@ class LandingSession:
 
     def _measure_ground_velocity(self, frame: np.ndarray, taken_s: float, attitude: Pose,
                                  height_m: float) -> None:
-        """The true motion, from this frame and one of 0.2 s before, for the client's
+        """The true motion, from this frame and one at least 0.2 s before, for the client's
         velocity-bias correction (companion/ground_flow.py)."""
         if self._ground_flow is None:
             return

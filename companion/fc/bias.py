@@ -78,6 +78,7 @@ class VelocityBiasObserver:
             = None
         self._estimates: deque[tuple[float, float, float]] = deque(maxlen=_ESTIMATES_KEPT)
         self._ground_until_s = -math.inf
+        self._last_ground_to_s = -math.inf
         self._innovation_square = GROUND_NOISE_M_S ** 2  # (m/s)^2: mean of the axes' squares
 
     def update(self, telemetry: Telemetry) -> None:
@@ -116,9 +117,14 @@ class VelocityBiasObserver:
         mean_east = sum(v[1] for v in inside) / len(inside)
         bn, be, bd = self.bias_ned
         north, east = mean_north - measured.north_m_s - bn, mean_east - measured.east_m_s - be
-        self._innovation_square += span / (GROUND_SPREAD_S + span) * (
+        # what is new since the last measurement: spans that overlap share their frames
+        step = min(span, max(measured.to_s - self._last_ground_to_s, 0.0))
+        self._last_ground_to_s = measured.to_s
+        if not step > 0:
+            return
+        self._innovation_square += step / (GROUND_SPREAD_S + step) * (
             (north * north + east * east) / 2.0 - self._innovation_square)
-        fast, slow = (span / (tau + span) for tau in self._ground_taus)
+        fast, slow = (step / (tau + step) for tau in self._ground_taus)
         gain = min(max(1.0 - GROUND_NOISE_M_S ** 2 / self._innovation_square, slow), fast)
         self.bias_ned = (_clamp(bn + gain * north, self._limit),
                          _clamp(be + gain * east, self._limit), bd)

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from companion.ground_flow import INTERVAL_S, GroundFlow
+from companion.ground_flow import INTERVAL_S, STRIDE_S, GroundFlow
 from sitl.camera import Camera, CameraParams
 from sitl.pose import Pose
 from sitl.world import World, WorldParams
@@ -44,7 +44,7 @@ def test_the_centre_of_mass_s_velocity_whatever_the_lean_and_turn(height_m, rate
     answers = measured((0.2, -0.1), height_m, *rates)
     assert len(answers) >= 4
     for answer in answers:
-        assert answer.to_s - answer.from_s == pytest.approx(INTERVAL_S, abs=FRAME_S)
+        assert INTERVAL_S - 1e-9 <= answer.to_s - answer.from_s <= INTERVAL_S + STRIDE_S
         assert answer.north_m_s == pytest.approx(0.2, abs=0.02)
         assert answer.east_m_s == pytest.approx(-0.1, abs=0.02)
 
@@ -74,3 +74,18 @@ def test_turning_on_the_spot_is_no_motion_though_the_camera_swings():
 def test_too_low_or_too_high_measures_nothing():
     assert measured((0.2, 0.0), 0.2, 0.0, 0.0, 0.0) == []
     assert measured((0.2, 0.0), 12.0, 0.0, 0.0, 0.0, seconds=0.5) == []
+
+
+def test_a_measurement_every_stride_each_over_at_least_the_interval():
+    answers = measured((0.2, -0.1), 1.0, 0.0, 0.0, 0.0)
+    assert len(answers) >= (1.2 - INTERVAL_S - STRIDE_S) / STRIDE_S
+    assert np.diff([answer.to_s for answer in answers]) == pytest.approx(STRIDE_S)
+    for answer in answers:  # the newest kept frame old enough: at most a stride older
+        assert INTERVAL_S - 1e-9 <= answer.to_s - answer.from_s <= INTERVAL_S + STRIDE_S
+
+
+def test_a_stride_beyond_the_interval_is_refused():
+    with pytest.raises(ValueError, match="stride_s"):
+        GroundFlow(PARAMS, stride_s=0.5)
+    with pytest.raises(ValueError, match="stride_s"):
+        GroundFlow(PARAMS, stride_s=0.0)

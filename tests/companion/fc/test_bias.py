@@ -97,6 +97,25 @@ def test_the_camera_s_measurements_follow_a_swing_of_the_error_within_half_a_sec
     assert abs(north) < 0.06 and abs(east) < 0.06
 
 
+def test_measurements_that_share_frames_count_only_what_is_new() -> None:
+    """The camera answers every frame over the last 0.2 s: five answers in 0.2 s carry about
+    what one does, not five times it (nor the same answer twice)."""
+    def followed(every_s: float) -> float:
+        observer = VelocityBiasObserver()
+        for i in range(12):  # 0.4 s of estimates 0.4 m/s off a vehicle truly still
+            observer.update(_telemetry(i / 30, (0.0, 0.0, -5.0), (0.4, 0.0, 0.0)))
+        t = 0.2
+        while t <= 0.4 + 1e-9:
+            observer.update_ground_velocity(GroundVelocity(t - 0.2, t, 0.0, 0.0))
+            observer.update_ground_velocity(GroundVelocity(t - 0.2, t, 0.0, 0.0))  # repeated
+            t += every_s
+        return observer.bias_ned[0] / 0.4
+
+    once, overlapping = followed(0.2), followed(0.04)
+    assert 0.6 < once < 0.9 and 0.7 < overlapping < 0.95  # fast gain: about 0.1 s
+    assert abs(overlapping - once) < 0.2
+
+
 def test_a_consistent_estimate_passes_on_little_of_the_camera_s_noise() -> None:
     """ArduCopter's estimate is consistent: following each noisy measurement closely would only
     make a vehicle that answers all of a correction jiggle."""
