@@ -31,7 +31,7 @@ CANVAS_PX = 192        # the level, north-up square compared (about +/-31 degree
 INTERVAL_S = 0.2       # frames this far apart are compared: shifts of pixels, not fractions
 # A measurement every other frame (12.5 a second at 25 Hz), each against a frame at least
 # INTERVAL_S before it: one every INTERVAL_S left the correction a quarter of a second behind
-# PX4's error on average (real PX4 SIH at H_L, 20 landings: 0.055 m/s rms across from that
+# PX4's error on average (real PX4 SIH at H_L, 20 landings: 0.054 m/s rms across from that
 # alone; docs/real_autopilots.md, "How often the camera measures").
 STRIDE_S = 0.08
 JITTER_S = 0.01       # frame times this close to a period apart count as a period apart
