@@ -86,8 +86,8 @@ class Ticker:
     """Wakes a loop once every ``period_s`` on ``clock``, however long each cycle's work took.
 
     A camera's frames come on its own clock. Sleeping a whole period after each cycle's work
-    stretches every cycle by that work: in real time against PX4 SITL, 16 frames a second
-    instead of 25. A cycle that overran wakes the next at once, and the ticks it missed are
+    stretches every cycle by that work: in real time against PX4 SITL, 15.7-18.9 frames a
+    second instead of 25. A cycle that overran wakes the next at once, and the ticks it missed are
     dropped, not caught up in a burst. In lockstep, where work takes no simulated time, it
     sleeps exactly a period, as before.
     """

@@ -47,10 +47,7 @@ class GroundFlow:
     """Feed :meth:`update` every frame the camera takes; it answers every ``STRIDE_S`` (each
     answer over the last ``INTERVAL_S``, so consecutive answers share frames)."""
 
-    def __init__(self, camera: CameraParams, stride_s: float = STRIDE_S) -> None:
-        if not JITTER_S < stride_s <= INTERVAL_S:
-            raise ValueError(f"stride_s must be in ({JITTER_S}, {INTERVAL_S}], got {stride_s}")
-        self._stride_s = stride_s
+    def __init__(self, camera: CameraParams) -> None:
         scale = SMALL_WIDTH_PX / camera.width_px
         self._small_size = (SMALL_WIDTH_PX, round(camera.height_px * scale))
         k = camera.intrinsics()
@@ -68,7 +65,7 @@ class GroundFlow:
     def due(self, t_s: float) -> bool:
         """Whether a frame taken at ``t_s`` would be compared (else :meth:`update` skips it)."""
         keys = self._keys
-        return not keys or not 0.0 < t_s - keys[-1][0] < self._stride_s - JITTER_S
+        return not keys or not 0.0 < t_s - keys[-1][0] < STRIDE_S - JITTER_S
 
     def update(self, t_s: float, frame: np.ndarray, roll_rad: float, pitch_rad: float,
                yaw_rad: float, height_m: float) -> GroundVelocity | None:

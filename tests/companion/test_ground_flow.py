@@ -82,10 +82,3 @@ def test_a_measurement_every_stride_each_over_at_least_the_interval():
     assert np.diff([answer.to_s for answer in answers]) == pytest.approx(STRIDE_S)
     for answer in answers:  # the newest kept frame old enough: at most a stride older
         assert INTERVAL_S - 1e-9 <= answer.to_s - answer.from_s <= INTERVAL_S + STRIDE_S
-
-
-def test_a_stride_beyond_the_interval_is_refused():
-    with pytest.raises(ValueError, match="stride_s"):
-        GroundFlow(PARAMS, stride_s=0.5)
-    with pytest.raises(ValueError, match="stride_s"):
-        GroundFlow(PARAMS, stride_s=0.0)

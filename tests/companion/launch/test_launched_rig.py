@@ -72,7 +72,7 @@ def test_land_on_a_sitl_the_rig_starts(tmp_path: Path) -> None:
     assert len(result.telemetry_age_ms) > 100
     assert 0.0 <= age["median"] <= age["p99"] < 1000.0          # fresh telemetry, not frozen
     # In real time the DUT gets the camera's 25 frames a second, each answered, whatever a
-    # cycle's work takes (sleeping a whole period after it gave 16 a second on PX4 SITL). The
+    # cycle's work takes (sleeping a whole period after it gave 15.7-18.9 a second on PX4 SITL). The
     # time counts the blind last metre too, where no frame goes to the DUT.
     assert result.setpoints / result.time_s > 19.0
 
