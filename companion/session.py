@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from companion import start_hold
 from companion.blind_hold import DAMPING as BLIND_HOLD_DAMPING
 from companion.blind_hold import GAIN_PER_S as BLIND_HOLD_GAIN
 from companion.blind_hold import BlindHold
@@ -260,7 +261,7 @@ class LandingSession:
         self._phase(f"flying to the start {start}")
         fc.fly_to(start.north_m, start.east_m, start.altitude_m, math.radians(start.yaw_deg))
         fc.start_offboard()
-        self._stream_zero(self.config.hover_before_trigger_s)
+        self._hover_at_start(start)
 
     def _warm_world(self, start: StartPose) -> None:
         """Bake now, on the ground, the ground maps the descent over the pad will need: in real
@@ -642,12 +643,33 @@ class LandingSession:
 
     # --- helpers -------------------------------------------------------------------------
 
-    def _stream_zero(self, seconds: float) -> None:
-        clock = self.rig.clock
-        end = clock.now() + seconds
-        while clock.now() < end:
-            self.rig.fc.poll()
-            self.rig.fc.send_velocity_body(0.0, 0.0, 0.0, 0.0)
+    def _hover_at_start(self, start: StartPose) -> None:
+        """Hover ``hover_before_trigger_s`` at least, in offboard: on the true start where the
+        true pose is known (companion/start_hold.py), else at zero velocity."""
+        clock, fc = self.rig.clock, self.rig.fc
+        by_truth = self._result.pose_source == GROUND_TRUTH
+        began = clock.now()
+        there_since: float | None = None
+        while True:
+            fc.poll()
+            now = clock.now()
+            truth = self.rig.pose() if by_truth else None
+            if truth is not None:
+                setpoint, there = start_hold.toward_start(start, truth)
+            else:  # no truth to steer by (or none fresh): hold still
+                setpoint, there = (0.0, 0.0, 0.0, 0.0), not by_truth
+            fc.send_velocity_body(*setpoint)
+            there_since = (there_since if there_since is not None else now) if there else None
+            if (now - began >= self.config.hover_before_trigger_s and there_since is not None
+                    and now - there_since >= start_hold.SETTLE_S):
+                return
+            if now - began >= start_hold.TIMEOUT_S:
+                miss = "no ground truth" if truth is None else "{:.2f} m off".format(math.dist(
+                    (truth.north_m, truth.east_m, truth.altitude_m),
+                    (start.north_m, start.east_m, start.altitude_m)))
+                log.warning("not on the start after %.0f s of steering (%s): triggering anyway",
+                            start_hold.TIMEOUT_S, miss)
+                return
             clock.sleep(0.05)
 
     def _sample(self, now: float, pose: Pose) -> None:

@@ -10,6 +10,7 @@ import sys
 
 import pytest
 
+from companion import start_hold
 from companion.campaign.starts import StartPose
 from companion.result import LINK_LOST
 from companion.rig import RigConfig
@@ -139,4 +140,17 @@ def test_pad_out_of_view_at_the_start_is_found_by_the_dut_climbing() -> None:
     camera = Camera(CameraParams(), World())
     assert camera.ground_truth(Pose.from_cli(3.6, 0.0, 5.0, 0.0)) is None
     result = fly_trial(RigConfig(), start, seed=3)
+    _assert_landed_on_pad(result)
+
+
+def test_the_trial_starts_where_the_vehicle_truly_is_not_where_its_estimate_believes() -> None:
+    """With PX4 SIH's estimator errors the built-in vehicle "arrives" at the start by its
+    estimate while truly 1 m elsewhere; the camera sees the truth, so the companion steers by
+    it onto the start before the trigger (companion/start_hold.py)."""
+    start = StartPose(2.0, -1.5, 7.0, 60.0)
+    result = fly_trial(RigConfig(estimator="px4-sih"), start, seed=11)
+    at_trigger = result.trajectory[0]
+    miss = math.dist((at_trigger.north_m, at_trigger.east_m, at_trigger.altitude_m),
+                     (start.north_m, start.east_m, start.altitude_m))
+    assert miss <= start_hold.TOLERANCE_M, miss
     _assert_landed_on_pad(result)
