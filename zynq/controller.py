@@ -87,9 +87,11 @@ class ControllerConfig:
     # vehicle then never got to it: the P part stops each time the pad is lost) ...
     yaw_edge_above_m: float = 2.5   # ... above this camera height
     # Integral against velocity bias (autopilot drift): gain ki_ratio * K1^2, so the PI keeps
-    # the same damping at every K1 (0.25: zeta ~1 without lag); only near the pad and the
-    # heading, bounded.
-    ki_ratio: float = 0.25
+    # the same damping at every K1; only near the pad and the heading, bounded. Off (0) by
+    # default: the companion corrects the autopilot's velocity bias itself (companion/fc/
+    # bias.py), and on real PX4 the integral's phase lag left the loop at H_L nearly no margin
+    # (a 6-9 s sideways swing); without it PX4 landed 1.3 s sooner (docs/controller.md).
+    ki_ratio: float = 0.0
     integral_limit_m_s: float = 0.3  # bound of the integral's contribution
     integral_zone_per_m: float = 0.4  # integrate within this * camera height of the pad ...
     integral_zone_rad: float = 0.2  # ... and this close to the heading (no windup while turning)
@@ -383,7 +385,8 @@ class LandingController:
     # -- the laws ---------------------------------------------------------------------------
 
     def _horizontal(self, error: PadError, camera_h: float, dt: float) -> tuple[float, float]:
-        """PI on the body-frame error, K1 falling with height (see docs/controller.md)."""
+        """P (and I, when ki_ratio > 0) on the body-frame error, K1 falling with height (see
+        docs/controller.md)."""
         cfg = self._config
         k1 = self._gain(camera_h)
         ki = cfg.ki_ratio * k1 * k1

@@ -405,7 +405,7 @@ def test_heading_noise_across_pi_does_not_reverse_the_turn():
 
 
 def test_integral_builds_up_only_near_the_pad_and_is_bounded():
-    cfg = ControllerConfig(max_accel_m_s2=1e9)
+    cfg = ControllerConfig(max_accel_m_s2=1e9, ki_ratio=0.25)
     near = centred(5.0, cfg, x_px=20.0)               # 0.16 m right
     ctrl = LandingController(cfg)
     ctrl.update(near, 5.0, 0.0)
@@ -483,7 +483,7 @@ def test_descent_floor_rises_with_the_offset_so_the_pad_stays_in_view():
 
 def test_pad_lost_keeps_the_drift_compensation_the_integral_learnt():
     # A constant 5 cm offset to the right (as a drifting autopilot holds it) builds the integral.
-    cfg = ControllerConfig(max_accel_m_s2=1e9)
+    cfg = ControllerConfig(max_accel_m_s2=1e9, ki_ratio=0.25)
     ctrl = LandingController(cfg)
     off = centred(3.0, cfg, x_px=0.05 * cfg.focal_px / 3.0)
     seen, t = run(ctrl, off, 3.0, 3.0)
