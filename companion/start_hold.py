@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 from companion.campaign.starts import StartPose
-from sitl.pose import Pose, wrap_angle
+from sitl.pose import Pose, clamp_abs, wrap_angle
 
 GAIN_PER_S = 1.0            # velocity per metre off the start
 MAX_XY_M_S = 1.0
@@ -30,10 +30,6 @@ TIMEOUT_S = 15.0            # then trigger anyway (with a warning): a start is n
 Setpoint = tuple[float, float, float, float]  # forward, right, down (m/s), yaw rate (rad/s)
 
 
-def _clamp(value: float, limit: float) -> float:
-    return min(max(value, -limit), limit)
-
-
 def toward_start(start: StartPose, truth: Pose) -> tuple[Setpoint, bool]:
     """The body-frame setpoint that steers ``truth`` onto ``start``, and whether it is there."""
     north, east = start.north_m - truth.north_m, start.east_m - truth.east_m
@@ -44,7 +40,7 @@ def toward_start(start: StartPose, truth: Pose) -> tuple[Setpoint, bool]:
     speed = math.hypot(forward, right)
     if speed > MAX_XY_M_S:
         forward, right = forward * MAX_XY_M_S / speed, right * MAX_XY_M_S / speed
-    setpoint = (forward, right, _clamp(-GAIN_PER_S * up, MAX_DOWN_M_S),
-                _clamp(YAW_GAIN_PER_S * heading, MAX_YAW_RATE_RAD_S))
+    setpoint = (forward, right, clamp_abs(-GAIN_PER_S * up, MAX_DOWN_M_S),
+                clamp_abs(YAW_GAIN_PER_S * heading, MAX_YAW_RATE_RAD_S))
     there = math.hypot(north, east, up) <= TOLERANCE_M and abs(heading) <= YAW_TOLERANCE_RAD
     return setpoint, there

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 from companion.clock import Clock
 from companion.fc import FlightController
 from sitl.geo import GeoPoint
-from sitl.pose import Pose
+from sitl.pose import Pose, clamp_abs
 
 if TYPE_CHECKING:
     from sitl.vehicle.vehicle import SimulatedVehicle
@@ -36,10 +36,6 @@ GROUND_TRUTH_STALE_S = 0.5  # older than this: the truth stopped coming (no pose
 SMOOTHING_S = 0.5           # of the true position's encoding steps (PositionSmoother)
 SMOOTH_WITHIN_M = 0.012     # ... never further than this from the reading (a step: 1.1 cm)
 SMOOTH_RESET_M = 0.3        # a reading this far from the prediction restarts the smoothing
-
-
-def _clamp(value: float, limit: float) -> float:
-    return min(max(value, -limit), limit)
 
 
 class PositionSmoother:
@@ -77,7 +73,7 @@ class PositionSmoother:
                 gain = dt / (self._tau + dt)
                 # never further from the reading than its encoding can be off (receipt times
                 # jitter, so a prediction may be wrong; the reading is right to a step)
-                smoothed = tuple(m + _clamp(q + gain * (m - q) - m, self._within_m)
+                smoothed = tuple(m + clamp_abs(q + gain * (m - q) - m, self._within_m)
                                  for q, m in zip(predicted, position))
         self._state = (time_s, smoothed, velocity)
         return smoothed

@@ -55,6 +55,11 @@ def rotation_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np
     ])
 
 
+def clamp_abs(value: float, limit: float) -> float:
+    """``value`` within -limit..limit."""
+    return min(max(value, -limit), limit)
+
+
 def wrap_angle(angle_rad: float) -> float:
     """Wrap an angle into (-pi, pi]."""
     wrapped = math.remainder(angle_rad, 2.0 * math.pi)

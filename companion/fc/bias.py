@@ -23,6 +23,7 @@ from collections import deque
 from dataclasses import dataclass
 
 from companion.fc.telemetry import Telemetry
+from sitl.pose import clamp_abs
 
 TIME_CONSTANT_S = 0.5   # low-pass of the error from the position estimate (its wander)
 # The camera's measurements are sharp, and how closely to follow them depends on the autopilot:
@@ -99,7 +100,7 @@ class VelocityBiasObserver:
         gain = dt / (self._tau + dt)
         # the mean velocity estimate over the interval against the displacement it saw
         bias = tuple(
-            _clamp(b + gain * ((v + v0) / 2.0 - (p - p0) / dt - b), self._limit)
+            clamp_abs(b + gain * ((v + v0) / 2.0 - (p - p0) / dt - b), self._limit)
             for b, v, v0, p, p0 in zip(self.bias_ned, velocity, last[2], position, last[1]))
         if t < self._ground_until_s:  # the camera's measurement holds the horizontal part
             bias = (self.bias_ned[0], self.bias_ned[1], bias[2])
@@ -126,8 +127,8 @@ class VelocityBiasObserver:
             (north * north + east * east) / 2.0 - self._innovation_square)
         fast, slow = (step / (tau + step) for tau in self._ground_taus)
         gain = min(max(1.0 - GROUND_NOISE_M_S ** 2 / self._innovation_square, slow), fast)
-        self.bias_ned = (_clamp(bn + gain * north, self._limit),
-                         _clamp(be + gain * east, self._limit), bd)
+        self.bias_ned = (clamp_abs(bn + gain * north, self._limit),
+                         clamp_abs(be + gain * east, self._limit), bd)
         self._ground_until_s = measured.to_s + GROUND_HOLD_S
 
     def body(self, yaw_rad: float) -> tuple[float, float, float]:
@@ -135,7 +136,3 @@ class VelocityBiasObserver:
         bn, be, bd = self.bias_ned
         c, s = math.cos(yaw_rad), math.sin(yaw_rad)
         return bn * c + be * s, -bn * s + be * c, bd
-
-
-def _clamp(value: float, limit: float) -> float:
-    return min(max(value, -limit), limit)
