@@ -655,11 +655,14 @@ class LandingSession:
             now = clock.now()
             truth = self.rig.pose() if by_truth else None
             if truth is not None:
-                setpoint, there = start_hold.toward_start(start, truth)
+                velocity, there = start_hold.toward_start(start, truth)
             else:  # no truth to steer by (or none fresh): hold still
-                setpoint, there = (0.0, 0.0, 0.0, 0.0), not by_truth
-            fc.send_velocity_body(*setpoint)
-            there_since = (there_since if there_since is not None else now) if there else None
+                velocity, there = (0.0, 0.0, 0.0, 0.0), not by_truth
+            fc.send_velocity_body(*velocity)
+            if not there:
+                there_since = None
+            elif there_since is None:
+                there_since = now
             if (now - began >= self.config.hover_before_trigger_s and there_since is not None
                     and now - there_since >= start_hold.SETTLE_S):
                 return

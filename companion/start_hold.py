@@ -27,11 +27,11 @@ YAW_TOLERANCE_RAD = 0.05    # ... and this close to its heading, ...
 SETTLE_S = 0.5              # ... for this long without a break
 TIMEOUT_S = 15.0            # then trigger anyway (with a warning): a start is not worth a trial
 
-Setpoint = tuple[float, float, float, float]  # forward, right, down (m/s), yaw rate (rad/s)
+BodyVelocity = tuple[float, float, float, float]  # forward, right, down (m/s), yaw rate (rad/s)
 
 
-def toward_start(start: StartPose, truth: Pose) -> tuple[Setpoint, bool]:
-    """The body-frame setpoint that steers ``truth`` onto ``start``, and whether it is there."""
+def toward_start(start: StartPose, truth: Pose) -> tuple[BodyVelocity, bool]:
+    """The body-frame velocity and yaw rate that steer ``truth`` onto ``start``, and whether it is there."""
     north, east = start.north_m - truth.north_m, start.east_m - truth.east_m
     up = start.altitude_m - truth.altitude_m
     heading = wrap_angle(math.radians(start.yaw_deg) - truth.yaw_rad)
@@ -40,7 +40,7 @@ def toward_start(start: StartPose, truth: Pose) -> tuple[Setpoint, bool]:
     speed = math.hypot(forward, right)
     if speed > MAX_XY_M_S:
         forward, right = forward * MAX_XY_M_S / speed, right * MAX_XY_M_S / speed
-    setpoint = (forward, right, clamp_abs(-GAIN_PER_S * up, MAX_DOWN_M_S),
+    velocity = (forward, right, clamp_abs(-GAIN_PER_S * up, MAX_DOWN_M_S),
                 clamp_abs(YAW_GAIN_PER_S * heading, MAX_YAW_RATE_RAD_S))
     there = math.hypot(north, east, up) <= TOLERANCE_M and abs(heading) <= YAW_TOLERANCE_RAD
-    return setpoint, there
+    return velocity, there
