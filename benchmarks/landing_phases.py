@@ -37,7 +37,9 @@ class Phases:
 
 
 def _median_of_five(values: list[float], i: int) -> float:
-    return statistics.median(values[i:i + 5])  # one rangefinder outlier does not count
+    """From frame ``i`` on: one rangefinder outlier does not count, a missing reading neither."""
+    readings = [v for v in values[i:i + 5] if not math.isnan(v)]
+    return statistics.median(readings) if readings else math.nan
 
 
 def phases(folder: Path, start: tuple[float, float, float] | None = None) -> Phases:
