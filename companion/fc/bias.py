@@ -14,6 +14,16 @@ measures the true motion itself, from the downward camera (companion/ground_flow
 measurement takes the horizontal place of the position's: :meth:`update_ground_velocity`. The
 last one stands for ``GROUND_HOLD_S`` after the camera stops seeing the ground (the blind last
 metre after `l:`), then the position estimate takes over again.
+
+What the correction must undo depends on what the autopilot flies a velocity setpoint on. PX4's
+offboard velocity control closes on the velocity estimate, so its error is the correction.
+ArduCopter's GUIDED velocity moves a position target that its position loop follows on the
+position estimate, so only that estimate's rate moves the vehicle; real ArduCopter SITL's
+velocity estimate is off its own position's rate by about 0.02 m/s at every height (-0.016 N,
++0.014 E; docs/real_autopilots.md), and adding that to its setpoints cancelled the DUT's last
+centimetres of command: it handed over 2-3 cm off, always to the same side. For such an
+autopilot (``flown_on_position``) the correction is the velocity estimate's error less that
+inconsistency, which is the position estimate's own error of rate.
 """
 
 from __future__ import annotations
@@ -71,10 +81,16 @@ class VelocityBiasObserver:
         self._tau = time_constant_s
         self._ground_taus = (fast, slow)
         self._limit = limit_m_s
+        #: the autopilot flies velocity setpoints on its position estimate (ArduCopter's
+        #: GUIDED), not on its velocity estimate (PX4's offboard); set once it is known
+        self.flown_on_position = False
         self.reset()
 
     def reset(self) -> None:
+        #: the velocity estimate's error (estimate minus truth), NED m/s
         self.bias_ned = (0.0, 0.0, 0.0)
+        #: the velocity estimate less its position estimate's rate, low-passed
+        self._inconsistency_ned = (0.0, 0.0, 0.0)
         self._last: tuple[float, tuple[float, float, float], tuple[float, float, float]] | None \
             = None
         self._estimates: deque[tuple[float, float, float]] = deque(maxlen=_ESTIMATES_KEPT)
@@ -99,12 +115,15 @@ class VelocityBiasObserver:
             return
         gain = dt / (self._tau + dt)
         # the mean velocity estimate over the interval against the displacement it saw
-        bias = tuple(
-            clamp_abs(b + gain * ((v + v0) / 2.0 - (p - p0) / dt - b), self._limit)
-            for b, v, v0, p, p0 in zip(self.bias_ned, velocity, last[2], position, last[1]))
+        inconsistency = tuple((v + v0) / 2.0 - (p - p0) / dt
+                              for v, v0, p, p0 in zip(velocity, last[2], position, last[1]))
+        bias = tuple(clamp_abs(b + gain * (i - b), self._limit)
+                     for b, i in zip(self.bias_ned, inconsistency))
         if t < self._ground_until_s:  # the camera's measurement holds the horizontal part
             bias = (self.bias_ned[0], self.bias_ned[1], bias[2])
         self.bias_ned = bias
+        self._inconsistency_ned = tuple(clamp_abs(c + gain * (i - c), self._limit)
+                                        for c, i in zip(self._inconsistency_ned, inconsistency))
 
     def update_ground_velocity(self, measured: GroundVelocity) -> None:
         """The true motion, measured by the camera: the velocity estimates received over its
@@ -131,8 +150,15 @@ class VelocityBiasObserver:
                          clamp_abs(be + gain * east, self._limit), bd)
         self._ground_until_s = measured.to_s + GROUND_HOLD_S
 
+    def correction_ned(self) -> tuple[float, float, float]:
+        """What to add to a NED velocity setpoint: the error of the estimate the autopilot
+        flies it on."""
+        if not self.flown_on_position:
+            return self.bias_ned
+        return tuple(b - i for b, i in zip(self.bias_ned, self._inconsistency_ned))
+
     def body(self, yaw_rad: float) -> tuple[float, float, float]:
         """The correction in the body frame (forward, right, down) at heading ``yaw_rad``."""
-        bn, be, bd = self.bias_ned
+        bn, be, bd = self.correction_ned()
         c, s = math.cos(yaw_rad), math.sin(yaw_rad)
         return bn * c + be * s, -bn * s + be * c, bd

@@ -33,9 +33,12 @@ PX4_SIH_RESPONSE = {
 # ArduCopter SITL's GUIDED velocity control (shaped, holding its path: sitl/vehicle/commander.py)
 # fitted to the commands a real ArduCopter landing sent hovering at H_L, replayed, and to the
 # steps: 0.12 s of dead time, a softer velocity loop, a pull of 2 per second back onto the path;
-# its velocity error correlates for 2.5 s (docs/fidelity.md).
+# its velocity error correlates for 2.5 s (docs/fidelity.md), and its velocity estimate is off
+# its own position's rate by a steady -0.016 m/s north, +0.014 east at every height (six
+# recorded landings of ArduCopter 46ae7859, 2026-12-24; docs/real_autopilots.md).
 ARDUPILOT_SITL_RESPONSE = {"setpoint_delay_s": 0.12, "xy_vel_gain": 1.4, "ardupilot_path_gain": 2.0,
-                           "velocity_drift_time_constant_s": 2.5}
+                           "velocity_drift_time_constant_s": 2.5,
+                           "velocity_estimate_offset_ned_mps": (-0.016, 0.014, 0.0)}
 RESPONSES = {"px4": PX4_SIH_RESPONSE, "ardupilot": ARDUPILOT_SITL_RESPONSE}
 # Estimator errors: "default", a good GNSS + IMU estimate; "px4-sih", measured on PX4 v1.16 SIH
 # hovering under zero velocity commands: the velocity estimate off by 0.22 m/s rms
@@ -96,6 +99,9 @@ class VehicleParams:
     position_wander_sigma_m: float = 0.0
     vertical_position_wander_sigma_m: float = 0.0
     position_wander_time_constant_s: float = 15.0
+    # A steady offset of the velocity estimate that its position estimate does not integrate
+    # (NED, m/s): an estimate whose velocity disagrees with its own position's rate.
+    velocity_estimate_offset_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     # --- simulation ---
     physics_rate_hz: float = 200.0
@@ -167,9 +173,9 @@ class VehicleParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name == "wind_ned_mps":
+            if f.name in ("wind_ned_mps", "velocity_estimate_offset_ned_mps"):
                 if len(value) != 3 or not all(math.isfinite(v) for v in value):
-                    raise ValueError(f"wind_ned_mps must be 3 finite numbers, got {value!r}")
+                    raise ValueError(f"{f.name} must be 3 finite numbers, got {value!r}")
                 continue
             if f.name.startswith("home_") or f.name == "offboard_loss_land_after_s":
                 if math.isnan(value):

@@ -340,7 +340,9 @@ class SimulatedVehicle:
         vertical = self._vertical_error_scale(-p[2])
         est_pos = [p[0] + pd[0] + pw[0], p[1] + pd[1] + pw[1],
                    p[2] + (pd[2] + pw[2]) * vertical]
-        est_vel = [v[0] + dv[0], v[1] + dv[1], v[2] + dv[2] * vertical]
+        offset = par.velocity_estimate_offset_ned_mps
+        est_vel = [v[0] + dv[0] + offset[0], v[1] + dv[1] + offset[1],
+                   v[2] + dv[2] * vertical + offset[2]]
         self._est_pos, self._est_vel = est_pos, est_vel
         q = body.q
         yaw = math.atan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]))

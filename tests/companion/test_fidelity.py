@@ -27,9 +27,9 @@ KNOWN_MISSES = {
     ("px4", "land", "descent_m_s"),
     ("px4", "land", "touchdown_s"),
     ("px4", "land", "drift_m"),
-    # ArduCopter's land from 1 m drifted 0.07 and 0.27 m in two recordings (this file holds the
-    # second); the built-in one drifts 0.03-0.07 m.
-    ("ardupilot", "land", "drift_m"),
+    # (ArduCopter's land from 1 m drifted 0.07 and 0.27 m in two recordings, this file holding
+    # the second; the built-in one drifted 0.03-0.07 m until its velocity estimate carried
+    # ArduCopter's measured offset, and 0.074 m since: within the 0.2 m tolerance, barely.)
     # The built-in PX4 answers small corrections later on its estimate (0.54 s with a clean
     # estimate, 0.6-0.7 s with SIH's errors) than PX4 SIH (0.42 s); the gain agrees (0.56 vs
     # 0.54). Not refitted: the PX4 personality is the default campaign's vehicle.

@@ -227,7 +227,7 @@ class MavsdkFlightController(FlightController):
                 target.forward_m_s + cf, target.right_m_s + cr, target.down_m_s + cd,
                 math.degrees(target.yaw_rate_rad_s)))
         yaw_deg = math.degrees(target.yaw_rad)
-        vn, ve, vd = self._bias.bias_ned if active else (0.0, 0.0, 0.0)
+        vn, ve, vd = self._bias.correction_ned() if active else (0.0, 0.0, 0.0)
         return self._offboard.set_position_velocity_ned(
             PositionNedYaw(target.north_m, target.east_m, target.down_m, yaw_deg),
             VelocityNedYaw(vn, ve, vd, yaw_deg))
@@ -326,6 +326,7 @@ class MavsdkFlightController(FlightController):
         if personality.needs_stream_requests:
             self._request_streams(telemetry)
         self._personality = personality
+        self._bias.flown_on_position = personality.flies_velocity_on_position
         logger.info("connected to %s on %s through MAVSDK", personality.name, self._name)
 
     def _request_streams(self, telemetry: TelemetryAsync) -> None:

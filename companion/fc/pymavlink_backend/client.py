@@ -261,6 +261,7 @@ class PymavlinkFlightController(FlightController):
                             f"({_enum_name('MAV_AUTOPILOT', msg.autopilot, 'MAV_AUTOPILOT_')})")
             return
         self._personality = personality
+        self._bias.flown_on_position = personality.flies_velocity_on_position
         self._target = source
         self._decoder = TelemetryDecoder(personality)
         self._decoder.update(msg, now)
@@ -294,7 +295,7 @@ class PymavlinkFlightController(FlightController):
         pose = self.telemetry.pose
         if not self._compensate or pose is None:
             return (0.0, 0.0, 0.0)
-        return self._bias.body(pose.yaw_rad) if body else self._bias.bias_ned
+        return self._bias.body(pose.yaw_rad) if body else self._bias.correction_ned()
 
     def _set_stream(self, target: VelocityTarget | PositionTarget | None) -> None:
         self._stream.set(target, self.clock.now())

@@ -37,6 +37,9 @@ class Personality(ABC):
     # with FLOW_TYPE 5)
     fuses_optical_flow: bool
     hold_by_position_target: bool  # hold = offboard mode + a position target at the current pose
+    # a velocity setpoint moves a position target flown on the position estimate (ArduCopter's
+    # GUIDED), not one flown on the velocity estimate (PX4's offboard): companion/fc/bias.py
+    flies_velocity_on_position: bool
     arm_mode: str | None  # mode to be in before arming (ArduPilot takes off from GUIDED)
 
     @abstractmethod
@@ -63,6 +66,7 @@ class Px4(Personality):
     needs_stream_requests = False
     fuses_optical_flow = True
     hold_by_position_target = False
+    flies_velocity_on_position = False
     arm_mode = None
 
     def mode_name(self, custom_mode: int) -> str:
@@ -99,6 +103,7 @@ class ArduCopter(Personality):
     needs_stream_requests = True
     fuses_optical_flow = False
     hold_by_position_target = True
+    flies_velocity_on_position = True
     arm_mode = "GUIDED"
 
     def mode_name(self, custom_mode: int) -> str:

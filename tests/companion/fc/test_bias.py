@@ -58,6 +58,44 @@ def test_a_gap_in_the_positions_is_not_read_as_a_velocity() -> None:
     assert observer.bias_ned == (0.0, 0.0, 0.0)
 
 
+def _hover_on(observer: VelocityBiasObserver, position_rate, velocity_estimate,
+              seconds: float = 5.0, dt: float = 1 / 30) -> None:
+    """Truly still, the camera measuring no motion every 0.2 s, on an estimate whose position
+    moves at ``position_rate`` and whose velocity reads ``velocity_estimate`` (NED)."""
+    last_camera = 0.0
+    for i in range(round(seconds / dt)):
+        t = i * dt
+        observer.update(_telemetry(t, tuple(v * t for v in position_rate), velocity_estimate))
+        if t - last_camera >= 0.2:
+            observer.update_ground_velocity(GroundVelocity(last_camera, t, 0.0, 0.0))
+            last_camera = t
+
+
+def test_an_autopilot_flying_on_its_position_is_not_corrected_for_its_velocity_s_offset() -> None:
+    # ArduCopter SITL's velocity estimate is off its own position's rate (companion/fc/bias.py):
+    # the vehicle follows its position estimate, which here is right, so nothing is added;
+    # PX4, which flies its velocity estimate, gets the offset added.
+    offset = (-0.016, 0.014, 0.01)
+    for flown_on_position, correction in ((False, offset), (True, (0.0, 0.0, 0.0))):
+        observer = VelocityBiasObserver()
+        observer.flown_on_position = flown_on_position
+        _hover_on(observer, (0.0, 0.0, 0.0), offset)
+        assert observer.bias_ned == pytest.approx(offset, abs=0.003)  # the estimate's error
+        assert observer.correction_ned() == pytest.approx(correction, abs=0.003)
+        forward, right, _ = observer.body(math.pi / 2)  # facing east
+        assert (forward, right) == pytest.approx((correction[1], -correction[0]), abs=0.003)
+
+
+def test_an_autopilot_flying_on_its_position_is_corrected_for_that_position_s_drift() -> None:
+    # position and velocity estimates agree, on 0.05 m/s north the camera does not see: the
+    # vehicle flies that drift either way, so either way it is taken out
+    for flown_on_position in (False, True):
+        observer = VelocityBiasObserver()
+        observer.flown_on_position = flown_on_position
+        _hover_on(observer, (0.05, 0.0, 0.0), (0.05, 0.0, 0.0))
+        assert observer.correction_ned()[:2] == pytest.approx((0.05, 0.0), abs=0.003)
+
+
 def _hover_with_a_wandering_position(observer: VelocityBiasObserver, error, seconds: float,
                                      camera: bool, t0: float = 0.0, dt: float = 1 / 30
                                      ) -> list[tuple[float, float]]:
@@ -163,6 +201,13 @@ def test_the_client_adds_it_to_what_it_streams(scripted) -> None:
     assert _streamed_with_a_biased_autopilot(*scripted()) == pytest.approx((1.0, 0.3), abs=0.02)
 
 
+@pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
+def test_ardupilot_which_flies_on_its_position_gets_nothing_added(scripted, backend) -> None:
+    fc, peer = scripted(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, custom_mode=4,
+                        backend=backend)
+    assert _streamed_with_a_biased_autopilot(fc, peer) == pytest.approx((1.0, 0.0), abs=0.02)
+
+
 def test_the_fidelity_recorder_can_leave_it_out(scripted) -> None:
     fc, peer = scripted(compensate_velocity_bias=False)
     assert _streamed_with_a_biased_autopilot(fc, peer) == pytest.approx((1.0, 0.0), abs=1e-6)
@@ -216,3 +261,29 @@ def test_ardupilot_is_not_told_it(scripted, backend) -> None:
                         backend=backend)
     assert _share_a_ground_velocity(fc, peer) == []
     assert peer.messages("OPTICAL_FLOW_RAD") == []
+
+
+def _drift_holding_still_with_the_camera(fc, vehicle) -> float:
+    """Told to hold still in GUIDED for 10 s, the camera measuring the true motion every 0.2 s
+    (as companion/ground_flow.py does): how far the built-in ArduCopter truly moved."""
+    fc.connect(timeout_s=10)
+    fc.wait_ready(timeout_s=90)
+    fc.arm()
+    fc.takeoff(3.0)
+    fc.start_offboard()
+    fly_for(fc, 2.0, (0.0, 0.0, 0.0, 0.0))
+    start = vehicle.pose.position_ned[:2].copy()
+    then, before = fc.clock.now(), start.copy()
+    for _ in range(50):
+        fly_for(fc, 0.2, (0.0, 0.0, 0.0, 0.0))
+        now, here = fc.clock.now(), vehicle.pose.position_ned[:2].copy()
+        north, east = (here - before) / (now - then)
+        fc.observe_ground_velocity(GroundVelocity(then, now, north, east, height_m=3.0))
+        then, before = now, here
+    return float(np.linalg.norm(vehicle.pose.position_ned[:2] - start))
+
+
+def test_the_built_in_ardupilot_holds_still_with_its_velocity_estimate_s_offset(make_pair) -> None:
+    # its velocity estimate carries real ArduCopter's offset (sitl/vehicle/params.py): adding
+    # it to the setpoints moved the vehicle 0.18 m in these 10 s (0.03 m without)
+    assert _drift_holding_still_with_the_camera(*make_pair("ardupilot")) < 0.08
