@@ -155,7 +155,8 @@ class VelocityBiasObserver:
         flies it on."""
         if not self.flown_on_position:
             return self.bias_ned
-        return tuple(b - i for b, i in zip(self.bias_ned, self._inconsistency_ned))
+        (bn, be, bd), (cn, ce, cd) = self.bias_ned, self._inconsistency_ned
+        return bn - cn, be - ce, bd - cd
 
     def body(self, yaw_rad: float) -> tuple[float, float, float]:
         """The correction in the body frame (forward, right, down) at heading ``yaw_rad``."""
