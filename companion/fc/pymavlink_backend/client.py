@@ -505,8 +505,8 @@ class PymavlinkFlightController(FlightController):
 
         self._wait_until(arrived, timeout_s, lambda: (
             "fly_to ({:g}, {:g}, {:g} m, yaw {:.3f} rad): still {:.2f} m and {:.3f} rad away, "
-            "moving {:.2f} m/s after {:g} s").format(north_m, east_m, altitude_m, yaw_rad,
-                                                     *errors(), timeout_s))
+            "moving {:.2f} m/s after {:g} s (mode {})").format(
+                north_m, east_m, altitude_m, yaw_rad, *errors(), timeout_s, self.telemetry.mode))
         logger.info("reached (%.2f, %.2f, %.2f m, yaw %.3f)", north_m, east_m, altitude_m, yaw_rad)
         self.hold()
 

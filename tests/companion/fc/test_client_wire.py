@@ -313,3 +313,18 @@ def test_land_streams_zero_velocity_while_the_mode_change_is_confirmed(scripted)
                     if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED"]
     assert len(after_switch) >= 3
     assert all((m.vx, m.vy, m.vz) == (0, 0, 0) for m in after_switch)
+
+
+@pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
+def test_a_fly_to_that_times_out_says_where_it_is_and_in_which_mode(scripted, backend) -> None:
+    fc, peer = scripted(backend=backend)
+    peer.armed = True
+    for i in range(30):  # standing 5 m north of the target, still
+        peer.mav.local_position_ned_send(i * 33, 5.0, 0.0, -1.0, 0.0, 0.0, 0.0)
+        peer.mav.attitude_send(i * 33, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        peer.mav.attitude_quaternion_send(i * 33, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        fc.poll()
+        fc.clock.sleep(1 / 30)
+    with pytest.raises(FlightControllerTimeout,
+                       match=r"still 5\.00 m and 0\.000 rad away, moving 0\.00 m/s.*\(mode OFFBOARD\)"):
+        fc.fly_to(0.0, 0.0, 1.0, 0.0, timeout_s=0.5)
