@@ -117,13 +117,18 @@ class VelocityBiasObserver:
         # the mean velocity estimate over the interval against the displacement it saw
         inconsistency = tuple((v + v0) / 2.0 - (p - p0) / dt
                               for v, v0, p, p0 in zip(velocity, last[2], position, last[1]))
-        bias = tuple(clamp_abs(b + gain * (i - b), self._limit)
-                     for b, i in zip(self.bias_ned, inconsistency))
+        bias = self._low_pass(self.bias_ned, inconsistency, gain)
         if t < self._ground_until_s:  # the camera's measurement holds the horizontal part
             bias = (self.bias_ned[0], self.bias_ned[1], bias[2])
         self.bias_ned = bias
-        self._inconsistency_ned = tuple(clamp_abs(c + gain * (i - c), self._limit)
-                                        for c, i in zip(self._inconsistency_ned, inconsistency))
+        self._inconsistency_ned = self._low_pass(self._inconsistency_ned, inconsistency, gain)
+
+    def _low_pass(self, state: tuple[float, float, float], target: tuple[float, ...],
+                  gain: float) -> tuple[float, float, float]:
+        """``state`` a ``gain`` of the way to ``target``, each axis bounded by the limit."""
+        north, east, down = (clamp_abs(s + gain * (x - s), self._limit)
+                             for s, x in zip(state, target))
+        return north, east, down
 
     def update_ground_velocity(self, measured: GroundVelocity) -> None:
         """The true motion, measured by the camera: the velocity estimates received over its

@@ -151,15 +151,16 @@ def test_ardupilot_s_velocity_estimate_is_off_its_position_yet_guided_holds_its_
     a path on the position estimate, so told to hold still it stays where it is."""
     v = guided_hover()
     start = v.pose
-    rates, offsets = [], []
+    positions, offsets = [], []
 
     def sample(s: SimulatedVehicle) -> None:
         offsets.append([e - t for e, t in zip(s.estimated_velocity_ned, s.velocity_ned)])
-        rates.append(list(s.estimated_position_ned))
+        positions.append(list(s.estimated_position_ned))
 
     fly_guided_velocity(v, 10.0, 0.0, on_tick=sample)
     mean_offset = [sum(o[i] for o in offsets) / len(offsets) for i in range(2)]
     assert mean_offset == pytest.approx([-0.016, 0.014], abs=0.002)
-    position_rate = [(rates[-1][i] - rates[0][i]) / (0.05 * (len(rates) - 1)) for i in range(2)]
+    position_rate = [(positions[-1][i] - positions[0][i]) / (0.05 * (len(positions) - 1))
+                     for i in range(2)]
     assert position_rate == pytest.approx([0.0, 0.0], abs=0.003)
     assert abs(v.pose.north_m - start.north_m) < 0.03 and abs(v.pose.east_m - start.east_m) < 0.03
