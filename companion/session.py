@@ -46,7 +46,11 @@ log = logging.getLogger(__name__)
 
 Progress = Callable[[str], None]
 DISTANCE_FRESH_S = 0.5  # a DISTANCE_SENSOR older than this: the autopilot stopped publishing it
-DESCENDING_M_S = 0.1  # a setpoint down faster than this: the DUT is in its descent stage
+# The protocol does not carry the DUT's stage, so the live view reads it from the setpoints: down
+# faster than this, descending; up faster than this, climbing as it does when it gives the
+# descent up (shown as align); between the two the stage stays as it was, since the DUT holds its
+# height both while aligning and while waiting at H_L.
+STAGE_SPEED_M_S = 0.1
 BLIND_PERIOD_S = 0.02  # the blind last metre streams its setpoints at 50 Hz
 ATTITUDES_KEPT = 250  # the autopilot's attitudes kept to match a delayed frame (seconds' worth)
 WARM_HEIGHTS_M = (8.0, 6.0, 4.5, 3.2, 2.4, 1.8, 1.4, 1.1, 0.9, 0.7)  # of the world warm-up
@@ -349,8 +353,8 @@ class LandingSession:
                 result.setpoints += 1
                 result.setpoint_to_mavlink_ms.append((time.monotonic() - received) * 1e3)
             if self._view is not None:
-                if reply is not None and not reply.land:
-                    self._stage = DESCEND if reply.vz_m_s > DESCENDING_M_S else ALIGN
+                if reply is not None and not reply.land and abs(reply.vz_m_s) > STAGE_SPEED_M_S:
+                    self._stage = DESCEND if reply.vz_m_s > 0 else ALIGN
                 self._view.sample(self._live_sample(now - trigger_s, pose, setpoint, state.value,
                                                     watchdog.trips))
             self._progress(f"t={now - trigger_s:5.1f}s alt={pose.altitude_m:5.2f}m "

@@ -68,13 +68,14 @@ def test_the_page_follows_a_landing_live(landing_with_view, browser):
     assert page.text_content("#numbers") != altitude  # the numbers change as it flies
     assert page.text_content("#trial") == "landing"
     assert "OFFBOARD" in page.text_content("#numbers")
-    # the DUT's stages as it flies them, to the hand-over and the end of the trial
-    page.wait_for_function("document.getElementById('stage').textContent === 'descend'",
-                           timeout=60_000)
+    # to the end of the trial; the DUT's stages as the samples brought them, in order (waiting
+    # for a stage on screen missed a short one on a loaded CI machine)
     page.wait_for_function("document.getElementById('phase').textContent.startsWith('ended')",
-                           timeout=90_000)
+                           timeout=120_000)
     assert page.text_content("#phase") == "ended: success"
     assert page.text_content("#stage") == "landed"
+    stages = page.evaluate("window.liveStats.stagesSeen")
+    assert stages[0] == "align" and "descend" in stages and stages[-1] == "landed", stages
     assert page.evaluate("window.liveStats.lastAltitude") < 0.9  # below H_L at the end
     out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 0 and json.loads(out)["outcome"] == "success"
