@@ -28,6 +28,7 @@ from collections.abc import Callable
 
 from companion.fc import FlightController
 from companion.world_pose import WorldPose
+from sitl.pose import clamp_abs
 
 log = logging.getLogger(__name__)
 
@@ -39,6 +40,9 @@ LOW_M, HIGH_M = 4.0, 9.0
 HOVER_S = 45.0
 HANDOVER_M = 1.0      # the body's height at the DUT's `l:` (camera 0.9 m, 0.1 m below)
 LAND_TIMEOUT_S = 20.0
+SETTLE_S = 3.0        # before the land: the true height held this long ...
+HEIGHT_GAIN_PER_S = 1.0   # ... by this much down speed per metre too high ...
+HEIGHT_SPEED_M_S = 0.5    # ... at most
 LOSS_MOVE_S = 3.0     # forward at 1 m/s this long, then the stream stops
 LOSS_WATCH_S = 8.0
 
@@ -133,8 +137,26 @@ class Recorder:
         return rows
 
     def hover_at(self, altitude_m: float) -> None:
-        self.fc.fly_to(0.0, 0.0, altitude_m, 0.0, timeout_s=40.0)
+        """Hover at about ``altitude_m`` true height (the ground truth's, as a landing's
+        rangefinder sees it). The autopilot flies to a height on its own estimate, and PX4
+        SIH's was up to 0.75 m high near the ground: told 1 m, it sat on the ground
+        (docs/fidelity.md). So the target is moved by the estimate's error as it is now."""
+        est, true = self.world.estimate(), self.world.pose()
+        error_m = 0.0 if est is None or true is None else est.altitude_m - true.altitude_m
+        self.fc.fly_to(0.0, 0.0, altitude_m + error_m, 0.0, timeout_s=40.0)
         self.fc.start_offboard()
+
+    def hold_true_height(self, altitude_m: float) -> Callable[[float], tuple]:
+        """A command for :meth:`watch`: no horizontal motion, and the true height held at
+        ``altitude_m`` (the estimate's keeps moving: PX4 SIH's by 0.3 m in 5 s near the
+        ground)."""
+        def command(t_s: float) -> tuple[float, float, float, float]:
+            true = self.world.pose()
+            if true is None:
+                return (0.0, 0.0, 0.0, 0.0)
+            down = HEIGHT_GAIN_PER_S * (true.altitude_m - altitude_m)
+            return (0.0, 0.0, clamp_abs(down, HEIGHT_SPEED_M_S), 0.0)
+        return command
 
     def record(self, only: tuple[str, ...] = EXPERIMENTS) -> dict:
         """Fly the experiments (``only`` these of :data:`EXPERIMENTS`); the recording."""
@@ -185,7 +207,10 @@ class Recorder:
     def _setpoint_loss(self, experiments: dict[str, dict]) -> None:
         fc = self.fc
         self._progress("setpoint loss")
-        self.hover_at(LOW_M)
+        # High: PX4's failsafe descends at 0.7 m/s, and from 4 m it reached the ground within the
+        # watch, where its estimate once put it 0.44 m up; the land experiment after it then
+        # found PX4 stuck in OFFBOARD on the ground, 4.7 m from its target (docs/fidelity.md).
+        self.hover_at(HIGH_M)
         moving = self.watch(LOSS_MOVE_S, lambda t: (1.0, 0.0, 0.0, 0.0))
         fc.stop_setpoint_stream()
         lost = self.watch(LOSS_WATCH_S, lambda t: None, t_offset_s=LOSS_MOVE_S)
@@ -196,7 +221,12 @@ class Recorder:
         fc = self.fc
         self._progress("land from the hand-over height")
         self.hover_at(HANDOVER_M)
-        self.watch(2.0, lambda t: (0.0, 0.0, 0.0, 0.0))
+        self.watch(SETTLE_S, self.hold_true_height(HANDOVER_M))
+        # Times from the command, not from its confirmation: the autopilot descends from the
+        # moment it switches, and PX4's HEARTBEAT, which confirms it, comes once a second.
+        commanded_s, at_command = fc.clock.now(), self._sample(0.0)
         fc.land()
-        experiments["land"] = {"kind": "land", "rows": self.watch(
-            LAND_TIMEOUT_S, lambda t: None, until=lambda: fc.telemetry.armed is False)}
+        rows = self.watch(LAND_TIMEOUT_S, lambda t: None, until=lambda: fc.telemetry.armed is False,
+                          t_offset_s=fc.clock.now() - commanded_s)
+        experiments["land"] = {"kind": "land",
+                               "rows": ([at_command] if at_command else []) + rows}

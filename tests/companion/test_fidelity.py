@@ -5,6 +5,7 @@ ArduPilot personalities give the same figures within the stated tolerances. No S
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from pathlib import Path
 
@@ -12,27 +13,32 @@ import pytest
 
 from companion.cli import main
 from companion.fidelity import compare, figures, load_recording, replay_on_builtin
-from companion.fidelity.experiments import (COLUMNS, CORRECTION_S, HOLD_S, LEAD_S, RELEASE_S,
-                                            SAMPLE_HZ, correction_command)
+from companion.fidelity.experiments import (COLUMNS, CORRECTION_S, HANDOVER_M, HOLD_S, LEAD_S,
+                                            RELEASE_S, SAMPLE_HZ, correction_command)
 from companion.fidelity.metrics import correction_figures, step_figures
+from sitl.vehicle.params import VehicleParams
 
 DATA = Path(__file__).parent.parent / "data" / "fidelity"
 RECORDINGS = {"px4": DATA / "px4-1.16.0-sih.json.gz",
               "ardupilot": DATA / "ardupilot-4.7.0-dev.json.gz"}
 # Figures the built-in vehicle is known not to match, and why (docs/fidelity.md).
 KNOWN_MISSES = {
-    # PX4's land from 1 m on its drifting estimate differs from flight to flight: three
-    # recordings touched down after 2.7, 1.2 and 4.3 s, drifting 0.16, 0.11 and 0.74 m (the
-    # reason the companion flies the last metre itself); one replay cannot match one sample.
+    # PX4's land from 1 m differs from flight to flight, with how far its altitude estimate is
+    # off (0.65 m high in this file): from a true 1 m two recordings sank at 0.52 and 0.26 m/s,
+    # drifting 0.20 and 0.10 m; one replay cannot match one sample.
     ("px4", "land", "descent_m_s"),
     ("px4", "land", "touchdown_s"),
     ("px4", "land", "drift_m"),
-    # (ArduCopter's land from 1 m drifted 0.07 and 0.27 m in two recordings, this file holding
-    # the second; the built-in one drifted 0.03-0.07 m until its velocity estimate carried
-    # ArduCopter's measured offset, and 0.074 m since: within the 0.2 m tolerance, barely.)
+    # PX4's 0.5 m/s down steps, read on its vertical velocity estimate (off by 0.12-0.22 m/s rms
+    # in hover), ended at 0.64-1.18 of the command over eight steps in four recordings, this
+    # file holding the two highest (1.18 and 1.13, overshooting 0.34 and 0.24); the built-in
+    # one's 0.91 lies inside that spread.
+    ("px4", "down_steps", "overshoot"),
+    ("px4", "down_steps", "final"),
     # The built-in PX4 answers small corrections later on its estimate (0.54 s with a clean
-    # estimate, 0.6-0.7 s with SIH's errors) than PX4 SIH (0.42 s); the gain agrees (0.56 vs
-    # 0.54). Not refitted: the PX4 personality is the default campaign's vehicle.
+    # estimate, 0.6-0.7 s with SIH's errors) than PX4 SIH (0.42-0.52 s in four recordings); the
+    # gain agrees (0.56 vs 0.53-0.57, once 0.69). Not refitted: the PX4 personality is the
+    # default campaign's vehicle.
     ("px4", "corrections", "small_lag_s"),
 }
 
@@ -164,3 +170,16 @@ def test_record_only_some_experiments_and_a_wrong_name_is_one_line(tmp_path: Pat
     assert stopped.value.code == 2
     err = capsys.readouterr().err
     assert "wobble" in err and "corrections" in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_hover_heights_are_true_heights_though_the_estimate_is_off() -> None:
+    """PX4 SIH's altitude estimate was 0.75 m high near the ground, and a hover at 1 m on it sat
+    on the ground; the recorder holds the true height before the land (here an estimate that
+    wanders 0.8 m, 1 sigma)."""
+    params = dataclasses.replace(VehicleParams.for_autopilot("px4", "default"),
+                                 vertical_position_wander_sigma_m=0.8)
+    recorded = replay_on_builtin("px4", params=params, only=("land",))
+    names = recorded["columns"]
+    first = dict(zip(names, recorded["experiments"]["land"]["rows"][0]))
+    assert abs(first["est_altitude_m"] - first["true_altitude_m"]) > 0.3  # the estimate is off
+    assert abs(first["true_altitude_m"] - HANDOVER_M) < 0.2
