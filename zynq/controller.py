@@ -127,7 +127,9 @@ class ControllerConfig:
     descent_stop_factor: float = 3.0  # descent speed falls to 0 at this many windows of error
     land_window_m: float = 0.05     # at H_L, `land` only inside this ...
     land_window_rad: float = 0.03   # ... and this, ...
-    land_max_speed_m_s: float = 0.05  # ... and while the pad moves slower than this in the image
+    land_max_speed_m_s: float = 0.10  # ... and while the pad moves slower than this in the image
+    # (0.05 handed PX4, swinging across at H_L, over only at a swing's far end: the window's
+    # edge; docs/controller.md)
     rate_filter_s: float = 0.2      # time constant of that speed estimate
     land_dwell_s: float = 0.3       # all of these for this long (tilt can mask a passing drift)
     # ... and where the pad's motion takes it this much later (the vehicle stops over about
