@@ -146,7 +146,7 @@ class Recorder:
         self.fc.fly_to(0.0, 0.0, altitude_m + error_m, 0.0, timeout_s=40.0)
         self.fc.start_offboard()
 
-    def hold_true_height(self, altitude_m: float) -> Callable[[float], tuple]:
+    def _hold_true_height(self, altitude_m: float) -> Callable[[float], tuple]:
         """A command for :meth:`watch`: no horizontal motion, and the true height held at
         ``altitude_m`` (the estimate's keeps moving: PX4 SIH's by 0.3 m in 5 s near the
         ground)."""
@@ -221,7 +221,7 @@ class Recorder:
         fc = self.fc
         self._progress("land from the hand-over height")
         self.hover_at(HANDOVER_M)
-        self.watch(SETTLE_S, self.hold_true_height(HANDOVER_M))
+        self.watch(SETTLE_S, self._hold_true_height(HANDOVER_M))
         # Times from the command, not from its confirmation: the autopilot descends from the
         # moment it switches, and PX4's HEARTBEAT, which confirms it, comes once a second.
         commanded_s, at_command = fc.clock.now(), self._sample(0.0)
