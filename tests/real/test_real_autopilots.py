@@ -2,9 +2,11 @@
 
 Set ``HIL_LANDING_PX4`` to a PX4-Autopilot checkout with ``px4_sitl_default`` built, and/or
 ``HIL_LANDING_ARDUPILOT`` to an ``arducopter`` SITL binary (docs/real_autopilots.md); without
-them these tests skip. Each autopilot flies one short campaign (``HIL_LANDING_REAL_TRIALS``,
-default 3, real time) shared by its tests; the last test holds it to the targets of the
-README's real-autopilot table. Run them with ``-n 0``: spread over workers, each worker would
+them these tests skip. Each autopilot flies one campaign (``HIL_LANDING_REAL_TRIALS``, default
+10, real time: 8-10 minutes) shared by its tests; the last test holds it to the targets of the
+README's real-autopilot table. (Three trials, as before, were mostly chance against targets
+set for 20: one PX4 landing of three at 0.2 m put the RMSE at contact at 0.127 m, where
+20-trial runs of the same code give 0.071-0.088 m.) Run them with ``-n 0``: spread over workers, each worker would
 fly its own copy of a shared campaign, and the real-time SITLs would slow each other.
 """
 
@@ -24,7 +26,7 @@ from companion.fidelity.metrics import figures
 
 pytestmark = pytest.mark.slow
 
-TRIALS = int(os.environ.get("HIL_LANDING_REAL_TRIALS", "3"))
+TRIALS = int(os.environ.get("HIL_LANDING_REAL_TRIALS", "10"))
 AUTOPILOTS = {"px4": "HIL_LANDING_PX4", "ardupilot": "HIL_LANDING_ARDUPILOT"}
 
 
