@@ -5,9 +5,9 @@ Set ``HIL_LANDING_PX4`` to a PX4-Autopilot checkout with ``px4_sitl_default`` bu
 them these tests skip. Each autopilot flies one campaign (``HIL_LANDING_REAL_TRIALS``, default
 10, real time: 8-10 minutes) shared by its tests; the last test holds it to the targets of the
 README's real-autopilot table. (Three trials, as before, were mostly chance against targets
-set for 20: one PX4 landing of three at 0.2 m put the RMSE at contact at 0.127 m, where
-20-trial runs of the same code give 0.071-0.088 m.) Run them with ``-n 0``: spread over workers, each worker would
-fly its own copy of a shared campaign, and the real-time SITLs would slow each other.
+set for 20: PX4's RMSE at contact came to 0.127 m over three landings, where 20-trial runs of
+the same code give 0.071-0.088 m.) Run them with ``-n 0``: spread over workers, each worker
+would fly its own copy of a shared campaign, and the real-time SITLs would slow each other.
 """
 
 from __future__ import annotations
