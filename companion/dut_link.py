@@ -99,7 +99,8 @@ class DutReply:
     """What the DUT answered to one frame: a velocity + yaw-rate setpoint, or land.
 
     ``frame_id``: the frame it answers (in real time: the newest frame sent when the DUT asked
-    ``a:`` for it; None when the DUT takes its video from elsewhere). ``latency_s``: wall-clock
+    ``a:`` for it, so two replies may name the same frame if no newer one went out between;
+    None when the DUT takes its video from elsewhere). ``latency_s``: wall-clock
     time from sending that frame (or, without one, from the ``a:``) to the reply's arrival.
     """
 
@@ -144,6 +145,10 @@ class DutLink:
         # oldest in lockstep (every frame is processed in order), for the newest in real time.
         self._unasked: collections.deque[tuple[int, float]] = collections.deque()
         self._cycle: tuple[int | None, float] | None = None  # the frame of the DUT's current a:
+        # The newest frame sent, (id, wall time): in real time an a: can come after a newer frame
+        # already took the place of the one it was for in _unasked, and the next a: then finds
+        # _unasked empty though it answers a frame of ours.
+        self._newest_sent: tuple[int, float] | None = None
         self._velocity: VelocitySetpoint | None = None
         self._lost: int | None = None  # the last frame whose reply the line garbled
         # For spotting a stalled DUT: when it was last heard; since when it has been quiet
@@ -206,6 +211,7 @@ class DutLink:
         self._resync = self._nudged_cycle = False
         self._garbled_at_last_message = self._garbled()
         self._unasked.clear()
+        self._newest_sent = None
 
     def retrigger(self, timeout_s: float = 1.0) -> None:
         """``T111`` alone, for a DUT that went silent: one that restarted (idle) starts its
@@ -307,7 +313,8 @@ class DutLink:
         # timeout_s (2 s, 25-35 watchdog trips a trial on real PX4 under `mild`)
         if not keep_older:
             self._unasked.clear()
-        self._unasked.append((frame.frame_id, time.monotonic()))
+        self._newest_sent = (frame.frame_id, time.monotonic())
+        self._unasked.append(self._newest_sent)
         try:
             self._video.send(frame)
         except VideoError as exc:
@@ -357,10 +364,10 @@ class DutLink:
             if self._nudged_cycle:
                 self._nudged_cycle = False  # the a: a nudge gave up on came after all
             else:
-                # With no frame of ours waiting the DUT has its own video (camera, file): the
-                # reply belongs to no frame of ours and its latency counts from this request.
+                # Having never had a frame of ours the DUT has its own video (camera, file):
+                # the reply belongs to no frame of ours and its latency counts from this request.
                 self._cycle = (self._unasked.popleft() if self._unasked
-                               else (None, time.monotonic()))
+                               else self._newest_sent or (None, time.monotonic()))
             self._link.write(encode_altitude(min(max(altitude_m, 0.0), MAX_ALTITUDE_M)))
         elif isinstance(message, NeedFigures):
             self._link.write(encode_figures(*self._figures(altitude_m)))

@@ -183,6 +183,42 @@ def test_real_time_push_with_the_in_process_twin(images) -> None:
     assert link.bad_messages == 0
 
 
+class LateVideo:
+    """A video line whose frames reach the twin only when released: in real time the PC may
+    send frame N+1 before the DUT has even asked for frame N."""
+
+    def __init__(self, twin: InProcessTwin) -> None:
+        self.twin = twin
+        self.held: list[VideoFrame] = []
+
+    def send(self, frame: VideoFrame) -> None:
+        self.held.append(frame)
+
+    def release_oldest(self) -> None:
+        self.twin.send(self.held.pop(0))
+
+    def close(self) -> None:
+        pass
+
+
+def test_real_time_replies_name_a_frame_of_ours_when_frames_overtake_requests(images) -> None:
+    """Frame 1 goes out before the DUT asks for frame 0: the a: for frame 1 then finds no frame
+    waiting, and must still be credited to our newest frame, not to a video of the DUT's own."""
+    twin = InProcessTwin(default_firmware(FrameMode.LATEST))
+    video = LateVideo(twin)
+    link = DutLink(twin, video)
+    link.start()
+    replies = link.push(images[0], 0.0, ALTITUDE_M) + link.push(images[1], 0.04, ALTITUDE_M)
+    for _ in range(2):
+        video.release_oldest()
+        replies += link.poll(ALTITUDE_M)
+        replies += link.poll(ALTITUDE_M)
+    ids = [r.frame_id for r in replies]
+    assert len(replies) == 2 and None not in ids
+    assert ids == sorted(ids) and ids[-1] == 1
+    assert link.bad_messages == 0
+
+
 @pytest.fixture(scope="module")
 def twin_process():
     with TwinProcess(lockstep=True, timeout_s=5.0) as twin:
@@ -230,7 +266,9 @@ def test_real_time_over_a_pty_returns_replies_for_pushed_frames(images) -> None:
         link.stop()
     assert len(replies) >= 3
     ids = [r.frame_id for r in replies]
-    assert ids == sorted(set(ids)) and ids[-1] < sent
+    # Non-decreasing, not strictly: an a: that comes after a newer frame took the place of the
+    # one it was for is credited to that newer frame, and so may the next a:.
+    assert None not in ids and ids == sorted(ids) and ids[-1] < sent
     assert all(0 < r.latency_s < 5.0 for r in replies)
 
 
