@@ -5,7 +5,11 @@ autopilot's land too early. Here every reading passes four steps:
 
 1. range check: readings outside ``[min_valid_m, max_valid_m]`` or not finite are dropped (PX4
    reads 0 before takeoff and 655.xx m when wrapped or out of range);
-2. median of the last three valid readings, which removes any single spike whatever its size;
+2. median of the last three valid readings, each carried to now at the estimated vertical speed,
+   which removes any single spike whatever its size; carried, because the median of a descent's
+   raw readings is the middle one, a reading old: at 25 Hz and 0.4 m/s the camera height came out
+   1.6 cm high, and with the camera 0.5 m ahead of the centre of mass that showed the pad 0.5-1 cm
+   less far ahead than it was below 3 m, so every rig arrived at H_L behind it (docs/controller.md);
 3. innovation gate against the prediction: a reading farther than
    ``gate_m + gate_speed_m_s * age`` from where the vehicle can be is rejected, but
    ``step_confirm`` consecutive rejected readings that agree with each other are a real step
@@ -76,7 +80,7 @@ class AltitudeFilter:
         self._rate = 0.0
         self._t_fix = 0.0                  # time of the last accepted reading
         self._t_state = 0.0                # time the state refers to
-        self._recent: deque[float] = deque(maxlen=3)
+        self._recent: deque[tuple[float, float]] = deque(maxlen=3)  # (time, reading)
         self._rejected: deque[float] = deque(maxlen=self._config.step_confirm)
         self.rejected_count = 0            # readings dropped or gated out since reset, for logs
 
@@ -89,8 +93,9 @@ class AltitudeFilter:
             self.rejected_count += 1
             logger.debug("altitude reading %r out of range, dropped", reading_m)
         if valid:
-            self._recent.append(float(reading_m))
-            if self._take(statistics.median(self._recent), t_s):
+            self._recent.append((t_s, float(reading_m)))
+            if self._take(statistics.median(z + self._rate * (t_s - t) for t, z in self._recent),
+                          t_s):
                 return AltitudeEstimate(self._altitude, self._rate, True)
         return self._coast(t_s)
 
@@ -126,7 +131,7 @@ class AltitudeFilter:
         self._t_state = self._t_fix = t_s
         self._rejected.clear()
         self._recent.clear()
-        self._recent.append(z)
+        self._recent.append((t_s, z))
 
     def _coast(self, t_s: float) -> AltitudeEstimate | None:
         if self._altitude is None:

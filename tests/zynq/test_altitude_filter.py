@@ -84,6 +84,18 @@ def test_follows_a_steady_descent_with_small_lag_and_estimates_the_rate():
     assert np.mean([e.climb_rate_m_s for e in late]) == pytest.approx(-1.2, abs=0.15)
 
 
+def test_a_steady_descent_is_not_read_a_reading_late():
+    """The median of a ramp's last three readings is the middle one; carried to now at the
+    estimated rate it is not: at 25 Hz and 0.4 m/s a reading late is 1.6 cm high."""
+    rng = np.random.default_rng(3)
+    t = np.arange(0, 8, 1 / 25)
+    truth = 4.0 - 0.4 * t
+    filt = AltitudeFilter()
+    estimates = [filt.update(z, ti) for z, ti in zip(truth + rng.normal(0, 0.005, t.size), t)]
+    late = np.array([e.altitude_m for e in estimates[-100:]]) - truth[-100:]
+    assert abs(late.mean()) < 0.004
+
+
 def test_reset_forgets_everything():
     filt = AltitudeFilter()
     feed(filt, [5.0] * 5)

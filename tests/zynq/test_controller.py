@@ -501,8 +501,9 @@ def test_pad_lost_low_climbs_at_once_and_steers_back_to_where_it_was_seen():
     ctrl, t = descending()
     _, t = descend_to(ctrl, t, 6.0, h)
     off = 0.2                                          # last seen 0.2 m to the right
-    seen, t = run(ctrl, centred(h, x_px=off * RAW.focal_px / h), h, 3 * DT, t)
-    assert seen.vy_m_s == pytest.approx(k1(h) * off, rel=0.05)  # filtered altitude lags a little
+    # (descend_to stops dead from 1 m/s: the filtered altitude takes a few readings to settle)
+    seen, t = run(ctrl, centred(h, x_px=off * RAW.focal_px / h), h, 8 * DT, t)
+    assert seen.vy_m_s == pytest.approx(k1(h) * off, rel=0.05)
     lost = [ctrl.update(None, h, t + i * DT) for i in range(round(RAW.lost_timeout_s / DT) - 1)]
     assert all(cmd.vz_m_s == pytest.approx(-RAW.lost_climb_m_s) for cmd in lost)
     assert lost[0].vy_m_s == pytest.approx(seen.vy_m_s, rel=0.1)
