@@ -136,8 +136,8 @@ class ControllerConfig:
     # that long once `land` has zeroed its commands): a swing through the window passes on
     land_lead_s: float = 0.5
     # Window and speed limit grow by 100 % every this long. PX4 SIH hovers 1.4-14.5 s at H_L
-    # (it makes a third of a small forward correction there): at 4 s most hand-overs came
-    # through a window near twice its size, 0.05 m at `l:` in x; at 8 s, 0.031 (docs/controller.md)
+    # (its velocity loop makes only part of a small correction there): at 4 s the window was
+    # twice its size before most hand-overs, x at `l:` 0.036-0.051 m (docs/controller.md)
     land_window_relax_s: float = 8.0
     land_window_relax_max: float = 2.0  # at H_L, up to this factor (PX4 SIH's drift can keep
     # a vehicle from resting within 0.05 m for a minute)
