@@ -211,8 +211,8 @@ def test_real_time_replies_name_a_frame_of_ours_when_frames_overtake_requests(im
     replies = link.push(images[0], 0.0, ALTITUDE_M) + link.push(images[1], 0.04, ALTITUDE_M)
     for _ in range(2):
         video.release_oldest()
-        replies += link.poll(ALTITUDE_M)
-        replies += link.poll(ALTITUDE_M)
+        replies += link.poll(ALTITUDE_M)  # the twin's a: is answered ...
+        replies += link.poll(ALTITUDE_M)  # ... and its v: and y: come back
     ids = [r.frame_id for r in replies]
     assert len(replies) == 2 and None not in ids
     assert ids == sorted(ids) and ids[-1] == 1
